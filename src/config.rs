@@ -273,6 +273,18 @@ impl Config {
             "must be within 0..150 km (half a millisecond)",
         )?;
         check(
+            "filter.error_correlation_s",
+            f.error_correlation_s,
+            f.error_correlation_s >= 0.0,
+            "must be 0 (white errors) or positive",
+        )?;
+        check(
+            "filter.white_error_fraction",
+            f.white_error_fraction,
+            f.white_error_fraction > 0.0 && f.white_error_fraction <= 1.0,
+            "must be within 0..1 (0 excluded: some noise is always white)",
+        )?;
+        check(
             "filter.anomaly_sigmas",
             f.anomaly_sigmas,
             f.anomaly_sigmas > 1.0,

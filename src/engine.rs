@@ -411,7 +411,7 @@ impl Engine {
         if let Ok(c) = &checked {
             let f = &c.fix;
             let dt = filter.time().map_or(1.0, |t| obs.time.diff_s(&t)).max(1e-3);
-            let (c_pred, _) = pred.clock_m();
+            let (c_pred, _) = pred.seen_clock_m();
             let correction = (f.clock_bias_m - c_pred) / dt;
             filter.init_with_drift(f, obs.time, state.drift_mps + correction, correction.abs());
             state = filter.clock_state(pred);
@@ -477,7 +477,7 @@ const ANOMALY_FLOOR_M: f64 = 500.0;
 /// (a clock step moves them all alike): a whole number of milliseconds is a jump;
 /// far outside the prediction, an anomaly.
 fn clock_event(filter: &ClockFilter, pred: &Prediction, prepared: &[Prepared]) -> ClockEvent {
-    let (clock_m, var) = pred.clock_m();
+    let (clock_m, var) = pred.seen_clock_m();
     let pos = pred.x.fixed_rows::<3>(0).into_owned();
     let Some(common_m) = common_mode_m(prepared, &pos).map(|c| c - clock_m) else {
         return ClockEvent::Nominal;

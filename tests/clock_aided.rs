@@ -15,6 +15,7 @@ use coastnav::nav::filter::{FilterConfig, PositionModel};
 use coastnav::nav::oscillator::Oscillator;
 use coastnav::nav::wls::SolverConfig;
 use coastnav::obs::IngestEvent;
+use coastnav::replay::{Replay, ReplayOptions};
 use coastnav::session::{Session, Solution};
 use coastnav::sim::generate::{simulate, SimOutput};
 use coastnav::sim::scenario::Scenario;
@@ -365,7 +366,7 @@ fn filter_clock_prediction_coverage() {
             session.push(ev.unwrap());
             if is_obs {
                 // after the epoch's update, once converged (first 10 minutes left out)
-                if k >= 600 && k.is_multiple_of(60) {
+                if k >= 600 && k.is_multiple_of(10) {
                     snapshots.push((k, session.engine().filter().unwrap().clone()));
                 }
                 k += 1;
@@ -389,12 +390,19 @@ fn filter_clock_prediction_coverage() {
     }
     let all: f64 = table.iter().map(|t| t.2 * t.3 as f64).sum::<f64>() / table.iter().map(|t| t.3 as f64).sum::<f64>();
     eprintln!("all: {:.1}%", all * 100.0);
-    // Measured: 98.3% overall, 100% in most cells (the information deflation for
-    // minutes-correlated errors makes the clock sigma conservative), and 80% for the
-    // TCXO at 300 s (its drift is then the weak part). The clock model alone meets
-    // 95 +- 3% in every cell (tests/clock_model.rs); the filter's goal of 95 +- 3%
-    // is not met yet: these bounds hold the current behaviour.
-    assert!(all >= 0.92, "coverage {all}");
+    assert!((0.92..=0.98).contains(&all), "coverage {all}");
+    // The criterion, per coasting time over the three shipped sessions: 95 +- 3%.
+    // Measured (every 10th epoch after the first 10 minutes): 97.6, 96.2, 95.0 and
+    // 93.5% at 1, 10, 60 and 300 s; cells 80-100% (the TCXO at 300 s the lowest).
+    // One hour holds only about a dozen independent 300-s errors, so single cells
+    // scatter: re-simulated with six seeds, every cell's mean is 93-99%.
+    for dt in [1usize, 10, 60, 300] {
+        let cells: Vec<_> = table.iter().filter(|t| t.1 == dt).collect();
+        let pooled =
+            cells.iter().map(|t| t.2 * t.3 as f64).sum::<f64>() / cells.iter().map(|t| t.3 as f64).sum::<f64>();
+        eprintln!("coasting {dt:>3} s: {:.1}% over the sessions", pooled * 100.0);
+        assert!((0.92..=0.98).contains(&pooled), "coasting {dt} s: {pooled}");
+    }
     for (name, dt, c, _) in &table {
         assert!(*c >= 0.75, "{name} at {dt} s: {c}");
     }
@@ -471,4 +479,78 @@ fn static_and_random_walk_position_models() {
         static_last < snap_rms,
         "static {static_last} vs snapshot RMS {snap_rms}"
     );
+}
+
+/// Real receivers, whose oscillators nobody told us: calibrated with `coastnav
+/// calibrate`, the clock-aided solution is no worse than snapshot (ZIMM and ESBC,
+/// 30-s RINEX, default configuration otherwise). Printed for the README table.
+#[test]
+fn calibrated_real_clocks_never_harm() {
+    let esbc_marker = Vector3::new(3582105.291, 532589.7313, 5232754.8054);
+    let esbc_arp = esbc_marker + EnuFrame::at(esbc_marker).rot.row(2).transpose() * 0.216;
+    for (name, obs, nav, reference) in [
+        (
+            "ZIMM",
+            "goGPS_MATLAB/zimm0010.21o",
+            "nav-solutions_data/cbw10010.21n",
+            Vector3::new(4_331_296.838, 567_556.163, 4_633_134.116),
+        ),
+        (
+            "ESBC",
+            "nav-solutions_data/ESBC00DNK_R_20201770000_01D_30S_MO.crx.gz",
+            "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx",
+            esbc_arp,
+        ),
+    ] {
+        let (obs, nav) = (common::data(obs), common::data(nav));
+        let dir = tempfile::tempdir().unwrap();
+        let preset = dir.path().join("mine.toml");
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_coastnav"))
+            .arg("calibrate")
+            .arg(&obs)
+            .arg("--nav")
+            .arg(&nav)
+            .arg("--out-preset")
+            .arg(&preset)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v = |oscillator: &str| {
+            let opts = ReplayOptions {
+                filter: FilterConfig {
+                    oscillator: oscillator.into(),
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
+            let mut fixes = Vec::new();
+            let mut aided = 0;
+            Replay::open(&obs, std::slice::from_ref(&nav), &opts)
+                .unwrap()
+                .run(|s| {
+                    aided += usize::from(s.outcome.mode == Mode::ClockAided);
+                    fixes.extend(s.outcome.fix.as_ref().ok().map(|f| f.ecef_m));
+                    Ok(())
+                })
+                .unwrap();
+            let (_, up) = common::hv_errors(&fixes, reference);
+            let rms = (up.iter().map(|u| u * u).sum::<f64>() / up.len() as f64).sqrt();
+            (rms, common::quantile(&up, 0.95), aided)
+        };
+        let osc = Oscillator::load(&preset).unwrap();
+        let (snap, cal) = (v("none"), v(preset.to_str().unwrap()));
+        eprintln!(
+            "{name}: h0 {:.1e} h-1 {:.1e} h-2 {:.1e}; V RMS / V95 snapshot {:.2} / {:.2} m, \
+             clock-aided {:.2} / {:.2} m ({} aided epochs)",
+            osc.h0, osc.h_minus_1, osc.h_minus_2, snap.0, snap.1, cal.0, cal.1, cal.2
+        );
+        assert_eq!(snap.2, 0);
+        assert!(cal.2 > 2000, "{name}: {} clock-aided epochs", cal.2);
+        // no worse: V95 within 1%, V RMS within 3%. Measured: ZIMM RMS -1.4%, V95
+        // +0.3%; ESBC RMS +2.0%, V95 -0.7% (the deflating filter before the
+        // common-mode state: +1.7% / -1.6%): errors correlated for hours, beyond
+        // the default 300 s, leave a 30-s station clock little to add
+        assert!(cal.1 <= snap.1 * 1.01, "{name}: V95 {} vs {}", cal.1, snap.1);
+        assert!(cal.0 <= snap.0 * 1.03, "{name}: V RMS {} vs {}", cal.0, snap.0);
+    }
 }

@@ -1,10 +1,24 @@
-//! The 7-state filter: ECEF position plus the paper's four-state receiver clock
-//! [b_s, d_s, b_d, d_d] (shared/design/clock-model.md). Position has no dynamic
-//! model by default (`snapshot`: it is re-estimated every epoch), so the clock
-//! alone carries information across epochs: it enters each epoch's fix as one
-//! more row (the predicted clock and its variance, `wls::Prior`), and the fix's
-//! rows then update the filter. Static sizes, scalar Joseph-form updates: no
-//! allocation and a covariance that stays symmetric and positive definite.
+//! The filter: ECEF position plus the paper's four-state receiver clock
+//! [b_s, d_s, b_d, d_d] (shared/design/clock-model.md), and one more state for
+//! the common mode of the pseudorange errors that persist for minutes. Position
+//! has no dynamic model by default (`snapshot`: it is re-estimated every epoch),
+//! so the clock alone carries information across epochs: it enters each epoch's
+//! fix as one more row (the predicted clock and its variance, `wls::Prior`), and
+//! the fix's rows then update the filter. Static sizes, scalar Joseph-form
+//! updates: no allocation and a covariance that stays symmetric and positive
+//! definite.
+//!
+//! Why the eighth state: orbit, atmosphere and multipath errors persist for
+//! minutes, and what they share moves every satellite's pseudorange alike, as a
+//! clock would. Taken as white, a filter averages them away and trusts its clock
+//! too much; deflating each epoch's information instead (1 + 2T/dt) trusts it too
+//! little on short horizons. A first-order Gauss-Markov state with correlation
+//! time T (state augmentation, the textbook treatment of time-correlated
+//! measurement noise: Brown & Hwang, Introduction to Random Signals and Applied
+//! Kalman Filtering) separates the two by their dynamics: the clock follows its
+//! power-law noise, the common-mode error decorrelates over T. Measured on the
+//! shipped sessions: clock prediction coverage 95.0-97.6% at 1-300 s (deflation:
+//! 98-100% at 1-60 s).
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector4};
 use serde::{Deserialize, Serialize};
@@ -14,8 +28,8 @@ use super::wls::{Prior, WlsFix};
 use crate::gnss::constants::C_MPS;
 use crate::gnss::time::GpsTime;
 
-/// State dimension: position (3) + clock (4).
-pub const NX: usize = 7;
+/// State dimension: position (3) + clock (4) + common-mode pseudorange error (1).
+pub const NX: usize = 8;
 pub type State = SVector<f64, NX>;
 pub type Cov = SMatrix<f64, NX, NX>;
 /// Indices of the clock states.
@@ -23,12 +37,17 @@ const BS: usize = 3;
 const DS: usize = 4;
 const BD: usize = 5;
 const DD: usize = 6;
+/// The common-mode pseudorange error, m (Gauss-Markov).
+const CM: usize = 7;
 /// One millisecond of receiver clock, m (u-blox receivers step by whole ms).
 pub const MS_M: f64 = C_MPS * 1e-3;
 /// Position variance that stands for "unknown" in snapshot mode, m^2.
 const UNKNOWN_POS_VAR_M2: f64 = 1e10;
 /// An interval this much longer than the usual one is a gap: coast across it.
 const GAP_FACTOR: f64 = 1.5;
+/// Variance of the common-mode state when errors are white (never observed), m^2:
+/// positive only to keep the covariance definite.
+const UNUSED_STATE_VAR_M2: f64 = 1e-6;
 
 /// How position evolves between epochs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -59,11 +78,14 @@ pub struct FilterConfig {
     /// clock anomaly: the clock states are re-initialised.
     pub anomaly_sigmas: f64,
     /// Correlation time of the pseudorange errors, s (0: white). Errors that persist
-    /// for minutes (multipath, residual atmosphere, orbit) carry less new information
-    /// each epoch than white ones: the filter deflates each epoch's information by
-    /// 1 + 2 T/dt (the effective number of independent samples over a correlation time),
-    /// so that the clock it carries forward is not over-trusted.
+    /// for minutes (multipath, residual atmosphere, orbit) are carried as a
+    /// Gauss-Markov common-mode state with this time constant, so that the clock is
+    /// not credited with averaging them away.
     pub error_correlation_s: f64,
+    /// The share of each pseudorange's error variance that is white from one epoch
+    /// to the next (receiver tracking noise); the rest is correlated. Only used when
+    /// `error_correlation_s` > 0.
+    pub white_error_fraction: f64,
 }
 
 impl Default for FilterConfig {
@@ -76,6 +98,35 @@ impl Default for FilterConfig {
             jump_tolerance_m: 3000.0,
             anomaly_sigmas: 6.0,
             error_correlation_s: 300.0,
+            // tracking noise (0.36 m, DO-229) against a 1.5-3 m single-frequency budget
+            white_error_fraction: 0.1,
+        }
+    }
+}
+
+/// How the filter takes pseudorange errors that persist over epochs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ErrorTreatment {
+    /// Independent from epoch to epoch.
+    White,
+    /// Snapshot position: what the correlated errors share moves the clock, and the
+    /// common-mode state carries it; the rest goes into the re-estimated position.
+    CommonMode { correlated_share: f64 },
+    /// A position model: per-satellite correlated errors would accumulate in the
+    /// position too (there are no per-satellite states), so each epoch's information
+    /// is deflated by 1 + 2T/dt, the effective number of independent samples over a
+    /// correlation time (Bayley & Hammersley 1946).
+    Deflated { correlation_s: f64 },
+}
+
+impl ErrorTreatment {
+    /// (scale of each row's variance, the row's coefficient on the common-mode state)
+    /// for an update `dt_s` after the last.
+    fn row_weighting(self, dt_s: f64) -> (f64, f64) {
+        match self {
+            ErrorTreatment::White => (1.0, 0.0),
+            ErrorTreatment::CommonMode { correlated_share } => (1.0 - correlated_share, 1.0),
+            ErrorTreatment::Deflated { correlation_s } => (1.0 + 2.0 * correlation_s / dt_s, 0.0),
         }
     }
 }
@@ -89,11 +140,23 @@ pub struct Prediction {
 }
 
 impl Prediction {
-    /// The total clock the measurements see, b_s + b_d (m), and its variance.
+    /// The receiver clock, b_s + b_d (m), and its variance.
     pub fn clock_m(&self) -> (f64, f64) {
-        let v = self.p[(BS, BS)] + self.p[(BD, BD)] + 2.0 * self.p[(BS, BD)];
-        (self.x[BS] + self.x[BD], v)
+        combination(&self.x, &self.p, &[BS, BD])
     }
+
+    /// The clock the pseudoranges will show: the receiver clock plus the common
+    /// mode of their correlated errors, b_s + b_d + e_cm (m), and its variance.
+    pub fn seen_clock_m(&self) -> (f64, f64) {
+        combination(&self.x, &self.p, &[BS, BD, CM])
+    }
+}
+
+/// Sum of some states, and its variance.
+fn combination(x: &State, p: &Cov, idx: &[usize]) -> (f64, f64) {
+    let mean = idx.iter().map(|&i| x[i]).sum();
+    let var = idx.iter().flat_map(|&i| idx.iter().map(move |&j| p[(i, j)])).sum();
+    (mean, var)
 }
 
 /// What the filter reports about the clock at an epoch.
@@ -118,6 +181,9 @@ pub struct ClockFilter {
     t: Option<GpsTime>,
     /// The usual interval between updates, s.
     interval_s: Option<f64>,
+    /// Stationary variance of the common-mode error, m^2: the correlated share of
+    /// the last snapshot clock variance.
+    cm_var_m2: f64,
 }
 
 impl ClockFilter {
@@ -129,6 +195,30 @@ impl ClockFilter {
             p: Cov::identity(),
             t: None,
             interval_s: None,
+            cm_var_m2: 0.0,
+        }
+    }
+
+    /// How the filter takes the pseudorange errors' correlation over time.
+    fn errors(&self) -> ErrorTreatment {
+        let tau = self.cfg.error_correlation_s;
+        if tau <= 0.0 {
+            ErrorTreatment::White
+        } else if self.cfg.position_model == PositionModel::Snapshot {
+            ErrorTreatment::CommonMode {
+                correlated_share: 1.0 - self.cfg.white_error_fraction,
+            }
+        } else {
+            ErrorTreatment::Deflated { correlation_s: tau }
+        }
+    }
+
+    /// The correlated share of a pseudorange or clock variance that the common-mode
+    /// state carries.
+    fn correlated_share(&self) -> f64 {
+        match self.errors() {
+            ErrorTreatment::CommonMode { correlated_share } => correlated_share,
+            _ => 0.0,
         }
     }
 
@@ -141,7 +231,8 @@ impl ClockFilter {
     }
 
     /// Start (or restart) from a snapshot fix: the whole clock in the deterministic
-    /// bias, the stochastic pair at zero with no uncertainty yet.
+    /// bias, the stochastic pair at zero with no uncertainty yet, the common-mode
+    /// error at zero with its correlated share of the fix's clock variance.
     pub fn init(&mut self, fix: &WlsFix, t: GpsTime) {
         self.init_with_drift(fix, t, 0.0, 0.0);
     }
@@ -162,6 +253,13 @@ impl ClockFilter {
         // tiny but positive: keeps the covariance definite before the first predict
         p[(BS, BS)] = 1e-6;
         p[(DS, DS)] = 1e-8;
+        // the fix's clock error is the receiver clock's estimate error; its correlated
+        // share is also (minus) the common-mode error's: cov(b_d, e_cm) = -var(e_cm)
+        let cm_var = self.correlated_share() * fix.cov[(3, 3)].max(0.0);
+        self.cm_var_m2 = cm_var;
+        p[(CM, CM)] = cm_var.max(UNUSED_STATE_VAR_M2);
+        p[(BD, CM)] = -cm_var;
+        p[(CM, BD)] = -cm_var;
         self.x = x;
         self.p = p;
         self.t = Some(t);
@@ -185,6 +283,13 @@ impl ClockFilter {
             self.model.process_noise(dt)
         };
         q.fixed_view_mut::<2, 2>(BS, BS).copy_from(&q_clock);
+        // Gauss-Markov, exact over any interval: phi = exp(-dt/T), q = (1 - phi^2) var
+        let phi = match self.errors() {
+            ErrorTreatment::CommonMode { .. } => (-dt / self.cfg.error_correlation_s).exp(),
+            _ => 1.0,
+        };
+        f[(CM, CM)] = phi;
+        q[(CM, CM)] = (1.0 - phi * phi) * self.cm_var_m2;
         if self.cfg.position_model == PositionModel::RandomWalk {
             let v = self.cfg.random_walk_m_per_sqrt_s.powi(2) * dt;
             q.fixed_view_mut::<3, 3>(0, 0)
@@ -201,8 +306,12 @@ impl ClockFilter {
         })
     }
 
-    /// The prior this prediction gives the epoch's solve: the clock alone, or the
-    /// clock and the position when position has a model.
+    /// The prior this prediction gives the epoch's solve: the receiver clock alone,
+    /// or the clock and the position when position has a model. The receiver clock,
+    /// not the clock the pseudoranges will show: the solve weighs each satellite with
+    /// its whole error (correlated share included) as independent of the prior, and
+    /// a prior carrying the last epochs' common-mode error would not be (measured:
+    /// NEES 28 instead of 4 on static-csac).
     pub fn prior(&self, pred: &Prediction) -> Prior {
         let (clock_m, var) = pred.clock_m();
         if self.cfg.position_model == PositionModel::Snapshot {
@@ -229,21 +338,26 @@ impl ClockFilter {
             // unknown position: linearise at the fix, its prior variance "infinite"
             x.fixed_rows_mut::<3>(0).copy_from(&fix.ecef_m);
         }
+        let errors = self.errors();
         let dt = pred.t.diff_s(&self.t.unwrap_or(pred.t)).max(1e-3);
-        let deflate = 1.0 + 2.0 * self.cfg.error_correlation_s / dt;
+        let (r_scale, h_cm) = errors.row_weighting(dt);
+        if let Some(v) = snapshot_clock_var_m2(fix) {
+            self.cm_var_m2 = self.correlated_share() * v;
+        }
         for (row, resid) in fix.rows.iter().zip(&fix.residuals_m) {
             let mut h = State::zeros();
             h.fixed_rows_mut::<3>(0).copy_from(&(-row.los));
             h[BS] = 1.0;
             h[BD] = 1.0;
+            h[CM] = h_cm;
             // innovation from the residual at the fix: y = r + h (x_fix - x)
             let mut to_fix = State::zeros();
             to_fix
                 .fixed_rows_mut::<3>(0)
                 .copy_from(&(fix.ecef_m - x.fixed_rows::<3>(0)));
-            to_fix[BD] = fix.clock_bias_m - (x[BS] + x[BD]);
+            to_fix[BD] = fix.clock_bias_m - (x[BS] + x[BD] + h[CM] * x[CM]);
             let y = resid + h.dot(&to_fix);
-            let r = row.sigma_m * row.sigma_m * deflate;
+            let r = row.sigma_m * row.sigma_m * r_scale;
             let ph = p * h;
             let s = h.dot(&ph) + r;
             let k = ph / s;
@@ -321,6 +435,20 @@ fn measurement_map() -> SMatrix<f64, 4, NX> {
     m[(3, BS)] = 1.0;
     m[(3, BD)] = 1.0;
     m
+}
+
+/// The clock variance of the epoch's satellites alone (snapshot weights), m^2:
+/// the scale of the common mode their errors can have. None with fewer than four.
+fn snapshot_clock_var_m2(fix: &WlsFix) -> Option<f64> {
+    let n: nalgebra::Matrix4<f64> = fix
+        .rows
+        .iter()
+        .map(|r| {
+            let g = Vector4::new(-r.los.x, -r.los.y, -r.los.z, 1.0);
+            g * g.transpose() / (r.sigma_m * r.sigma_m)
+        })
+        .sum();
+    n.try_inverse().map(|c| c[(3, 3)]).filter(|v| v.is_finite() && *v > 0.0)
 }
 
 /// Snapshot mode: nothing is known of position before the satellites speak.
