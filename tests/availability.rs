@@ -25,7 +25,6 @@ fn study(oscillator: &str) -> Study {
         grid_deg: 30.0,
         rate_hz: 1.0,
         error_correlation_s: cfg.filter.error_correlation_s,
-        white_error_fraction: cfg.filter.white_error_fraction,
         solver: cfg.solver,
         clock: Some(ClockModel::from_oscillator(&Oscillator::preset(oscillator).unwrap())),
     }

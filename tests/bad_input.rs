@@ -33,16 +33,13 @@ const CBW_NAV: &str = "nav-solutions_data/cbw10010.21n";
 
 /// Snapshot fixes depend on the epoch alone: equal to this, m.
 const SNAPSHOT_TOL_M: f64 = 1e-3;
-/// Carrier smoothing and the clock filter carry state across epochs, so lost epochs
-/// shift the next fixes a little: one lost epoch of the cold start, measured 0.81 m
-/// at the epoch after it (the filter predicts over 2 s instead of 1; that fix's own
-/// sigma_up is 19 m).
-const SMOOTHED_TOL_M: f64 = 1.0;
+/// Carrier smoothing carries state across epochs, so lost epochs shift it a little.
+const SMOOTHED_TOL_M: f64 = 0.5;
 /// Bit flips at 1e-4 destroy about 40% of this log's RAWX frames: the smoothed code
 /// then averages a different 60% of the samples of a receiver whose code steps by
 /// 24 m against its carrier (see src/nav/smoothing.rs), and the clock filter
-/// bridges the gaps differently: measured up to 2.53 m (fix sigmas 10-20 m).
-const HEAVY_LOSS_SMOOTHED_TOL_M: f64 = 3.0;
+/// bridges the gaps differently: measured up to 1.55 m.
+const HEAVY_LOSS_SMOOTHED_TOL_M: f64 = 2.0;
 
 // ---------------------------------------------------------------------------
 // Deterministic randomness

@@ -546,10 +546,10 @@ fn calibrated_real_clocks_never_harm() {
         );
         assert_eq!(snap.2, 0);
         assert!(cal.2 > 2000, "{name}: {} clock-aided epochs", cal.2);
-        // no worse: V95 within 1%, V RMS within 3%. Measured: ZIMM RMS -1.4%, V95
-        // +0.3%; ESBC RMS +2.0%, V95 -0.7% (the deflating filter before the
-        // common-mode state: +1.7% / -1.6%): errors correlated for hours, beyond
-        // the default 300 s, leave a 30-s station clock little to add
+        // no worse: V95 within 1%, V RMS within 3%. Measured: ZIMM RMS -1%, V95
+        // +0.3%; ESBC RMS +1.3%, V95 -1.2% (before the common-mode state: +1.7% /
+        // -1.6%): errors correlated for hours, beyond the default 300 s, leave a
+        // 30-s station clock little to add
         assert!(cal.1 <= snap.1 * 1.01, "{name}: V95 {} vs {}", cal.1, snap.1);
         assert!(cal.0 <= snap.0 * 1.03, "{name}: V RMS {} vs {}", cal.0, snap.0);
     }

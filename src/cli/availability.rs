@@ -71,7 +71,6 @@ pub fn run(args: AvailabilityArgs) -> anyhow::Result<ExitCode> {
         grid_deg: args.grid_deg,
         rate_hz: args.rate_hz,
         error_correlation_s: cfg.filter.error_correlation_s,
-        white_error_fraction: cfg.filter.white_error_fraction,
         solver: cfg.solver,
         clock,
     };

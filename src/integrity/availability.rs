@@ -6,7 +6,7 @@
 //! sample's geometry: computed (a Riccati iteration), not simulated second by second.
 
 use arrayvec::ArrayVec;
-use nalgebra::{Matrix3, Matrix4, Vector3};
+use nalgebra::{Matrix2, Matrix4, Vector2};
 use rayon::prelude::*;
 
 use super::araim::{clock_row, mhss, satellite_row, AraimRow, MAX_ROWS};
@@ -27,11 +27,9 @@ pub struct Study {
     pub hours: f64,
     pub step_s: f64,
     pub grid_deg: f64,
-    /// The filter's update rate, Hz, the correlation time of the pseudorange errors
-    /// (s; 0 white) and their white share, as the filter takes them.
+    /// The filter's update rate, Hz, and the correlation time it deflates by (s).
     pub rate_hz: f64,
     pub error_correlation_s: f64,
-    pub white_error_fraction: f64,
     pub solver: SolverConfig,
     /// The receiver clock; `None`: snapshot only.
     pub clock: Option<ClockModel>,
@@ -75,10 +73,7 @@ pub struct Point {
 
 /// Run the study over the grid, in parallel over points.
 pub fn run(study: &Study, ephemerides: &[GpsEphemeris]) -> Vec<Point> {
-    let table = study
-        .clock
-        .as_ref()
-        .map(|m| PriorTable::new(&ClockSystem::of(study, *m)));
+    let table = study.clock.as_ref().map(|m| PriorTable::new(m, 1.0 / study.rate_hz));
     grid(study.grid_deg)
         .into_par_iter()
         .map(|(lat, lon)| point(study, ephemerides, table.as_ref(), lat, lon))
@@ -108,7 +103,9 @@ fn point(study: &Study, ephs: &[GpsEphemeris], table: Option<&PriorTable>, lat: 
         let sample = Sample::new(study, ephs, rx_m, &t);
         p.snapshot.add(sample.levels(None, &study.solver));
         if let Some(table) = table {
-            let prior = sample.snapshot_clock_var_m2().map(|v| table.predicted_var_m2(v));
+            let prior = sample
+                .snapshot_clock_var_m2()
+                .map(|v| table.predicted_var_m2(v * sample.deflate));
             p.aided
                 .add(prior.and_then(|var| sample.levels(Some(var), &study.solver)));
         }
@@ -119,6 +116,8 @@ fn point(study: &Study, ephs: &[GpsEphemeris], table: Option<&PriorTable>, lat: 
 /// One place and time: the visible satellites' MHSS rows.
 struct Sample {
     rows: ArrayVec<AraimRow, MAX_ROWS>,
+    /// The filter's information deflation, 1 + 2 T/dt.
+    deflate: f64,
 }
 
 impl Sample {
@@ -147,7 +146,11 @@ impl Sample {
             })
             .take(MAX_ROWS - 1)
             .collect();
-        Sample { rows }
+        let dt = 1.0 / study.rate_hz;
+        Sample {
+            rows,
+            deflate: 1.0 + 2.0 * study.error_correlation_s / dt,
+        }
     }
 
     /// The snapshot clock variance (integrity weights): what one epoch tells the filter.
@@ -181,14 +184,17 @@ fn within_limits(cfg: &RaimConfig, hpl: f64, vpl: f64, emt: f64, sigma_acc_up: f
     hpl <= cfg.hal_m && vpl <= cfg.val_m && emt <= cfg.emt_limit_m && sigma_acc_up <= cfg.sigma_acc_up_limit_m
 }
 
-/// Steady-state predicted clock variance against the snapshot clock variance V,
-/// tabulated on a log grid once (see [`steady_predicted_var_m2`]).
+/// Steady-state predicted clock variance against the (deflated) snapshot clock
+/// variance R, tabulated on a log grid once: the stochastic pair [b, d] with the
+/// oscillator's Q at the filter's step, a scalar clock measurement of variance R
+/// each step (the deterministic pair has no process noise: in steady state it
+/// adds nothing).
 struct PriorTable {
     log10_r: Vec<f64>,
     predicted_var_m2: Vec<f64>,
 }
 
-/// The table spans V from 1e-3 to 1e8 m^2.
+/// The table spans R from 1e-3 to 1e8 m^2 (a metre-level fix deflated 600-fold, and more).
 const TABLE_LOG10_MIN: f64 = -3.0;
 const TABLE_LOG10_MAX: f64 = 8.0;
 const TABLE_STEP: f64 = 0.05;
@@ -198,12 +204,12 @@ const DOUBLING_MAX_ITER: usize = 64;
 const DOUBLING_TOL: f64 = 1e-12;
 
 impl PriorTable {
-    fn new(system: &ClockSystem) -> Self {
+    fn new(model: &ClockModel, dt_s: f64) -> Self {
         let n = ((TABLE_LOG10_MAX - TABLE_LOG10_MIN) / TABLE_STEP).round() as usize + 1;
         let log10_r: Vec<f64> = (0..n).map(|i| TABLE_LOG10_MIN + i as f64 * TABLE_STEP).collect();
         let predicted_var_m2 = log10_r
             .par_iter()
-            .map(|l| steady_predicted_var_m2(system, 10f64.powf(*l)))
+            .map(|l| steady_predicted_var_m2(model, dt_s, 10f64.powf(*l)))
             .collect();
         PriorTable {
             log10_r,
@@ -221,67 +227,19 @@ impl PriorTable {
     }
 }
 
-/// What the 1 Hz filter's clock sees in snapshot mode (nav::filter): the
-/// stochastic clock pair [b, d] with the oscillator's Q at the filter's step, and
-/// the common-mode pseudorange error e (Gauss-Markov, correlation time T, the
-/// correlated share of the snapshot clock variance V); each step a scalar
-/// measurement of b + e with the white share of V. The deterministic pair has no
-/// process noise: in steady state it adds nothing.
-#[derive(Debug, Clone, Copy)]
-pub struct ClockSystem {
-    pub model: ClockModel,
-    pub dt_s: f64,
-    pub error_correlation_s: f64,
-    pub white_error_fraction: f64,
-}
-
-impl ClockSystem {
-    fn of(study: &Study, model: ClockModel) -> Self {
-        ClockSystem {
-            model,
-            dt_s: 1.0 / study.rate_hz,
-            error_correlation_s: study.error_correlation_s,
-            white_error_fraction: study.white_error_fraction,
-        }
-    }
-
-    /// (transition, process noise, measurement variance) for a snapshot clock
-    /// variance `v_m2`; white errors (T = 0): the whole of V is measurement noise.
-    fn matrices(&self, v_m2: f64) -> (Matrix3<f64>, Matrix3<f64>, f64) {
-        let (phi, correlated) = if self.error_correlation_s > 0.0 {
-            (
-                (-self.dt_s / self.error_correlation_s).exp(),
-                1.0 - self.white_error_fraction,
-            )
-        } else {
-            (0.0, 0.0)
-        };
-        let mut f = Matrix3::zeros();
-        f.fixed_view_mut::<2, 2>(0, 0)
-            .copy_from(&ClockModel::transition(self.dt_s));
-        f[(2, 2)] = phi;
-        let mut q = Matrix3::zeros();
-        q.fixed_view_mut::<2, 2>(0, 0)
-            .copy_from(&self.model.process_noise(self.dt_s));
-        q[(2, 2)] = (1.0 - phi * phi) * correlated * v_m2;
-        (f, q, (1.0 - correlated) * v_m2)
-    }
-}
-
-/// The clock filter's steady-state predicted variance of b, for a snapshot clock
-/// variance `v_m2`: the fixed point of
-/// `P = F P F' - F P h' (h P h' + R)^-1 h P F' + Q` (h = [1, 0, 1]), by the
-/// structure-preserving doubling algorithm (Chu, Fan & Lin, Linear Algebra Appl.
-/// 2005), which reaches a memory of 2^k steps in k iterations: a rubidium clock's
-/// hours-long memory costs no more than a TCXO's seconds.
-pub fn steady_predicted_var_m2(system: &ClockSystem, v_m2: f64) -> f64 {
-    let (f, q, r) = system.matrices(v_m2);
+/// The clock filter's steady-state predicted variance P[0,0] for a scalar clock
+/// measurement of variance R every `dt_s`: the fixed point of
+/// `P = F P F' - F P h' (h P h' + R)^-1 h P F' + Q`, by the structure-preserving
+/// doubling algorithm (Chu, Fan & Lin, Linear Algebra Appl. 2005), which reaches
+/// a memory of 2^k steps in k iterations: a rubidium clock's hours-long memory
+/// costs no more than a TCXO's seconds.
+pub fn steady_predicted_var_m2(model: &ClockModel, dt_s: f64, r_m2: f64) -> f64 {
     // the filter DARE is the control DARE with A = F', B = h'
-    let mut a = f.transpose();
-    let h = Vector3::new(1.0, 0.0, 1.0);
-    let mut g = h * h.transpose() / r;
-    let mut x = q;
-    let id = Matrix3::identity();
+    let mut a = ClockModel::transition(dt_s).transpose();
+    let h = Vector2::new(1.0, 0.0);
+    let mut g = h * h.transpose() / r_m2;
+    let mut x = model.process_noise(dt_s);
+    let id = Matrix2::identity();
     for _ in 0..DOUBLING_MAX_ITER {
         let Some(w) = (id + g * x).try_inverse() else { break };
         let a_next = a * w * a;
@@ -318,15 +276,6 @@ mod tests {
     use super::*;
     use crate::nav::oscillator::Oscillator;
 
-    fn white(model: ClockModel) -> ClockSystem {
-        ClockSystem {
-            model,
-            dt_s: 1.0,
-            error_correlation_s: 0.0,
-            white_error_fraction: 1.0,
-        }
-    }
-
     #[test]
     fn steady_state_matches_a_white_fm_closed_form() {
         // white FM only, no drift noise: a random-walk phase q = c^2 h0/2 dt measured
@@ -336,49 +285,20 @@ mod tests {
         osc.h_minus_2 = 0.0;
         let m = ClockModel::from_oscillator(&osc);
         let q = m.process_noise(1.0)[(0, 0)];
-        let system = white(m);
         for r in [0.1, 10.0, 1e4] {
             let want = (q + (q * q + 4.0 * q * r).sqrt()) / 2.0;
             // the drift state is unobservable-free here (Q22 = 0): it converges to zero
-            let got = steady_predicted_var_m2(&system, r);
+            let got = steady_predicted_var_m2(&m, 1.0, r);
             assert!((got / want - 1.0).abs() < 1e-3, "R {r}: {got} vs {want}");
         }
-    }
-
-    /// The doubling solution is the fixed point of the filter's own recursion
-    /// (common-mode state included), iterated step by step until it settles.
-    #[test]
-    fn doubling_matches_the_stepped_recursion() {
-        let m = ClockModel::from_oscillator(&Oscillator::preset("csac").unwrap());
-        let system = ClockSystem {
-            error_correlation_s: 300.0,
-            white_error_fraction: 0.1,
-            ..white(m)
-        };
-        let v = 3.0;
-        let (f, q, r) = system.matrices(v);
-        let h = Vector3::new(1.0, 0.0, 1.0);
-        let mut p = q;
-        for _ in 0..200_000 {
-            let k = p * h / (h.dot(&(p * h)) + r);
-            let updated = (Matrix3::identity() - k * h.transpose()) * p;
-            p = f * updated * f.transpose() + q;
-        }
-        let got = steady_predicted_var_m2(&system, v);
-        assert!((got / p[(0, 0)] - 1.0).abs() < 1e-6, "{got} vs {}", p[(0, 0)]);
     }
 
     #[test]
     fn table_interpolates_the_recursion() {
         let m = ClockModel::from_oscillator(&Oscillator::preset("ocxo").unwrap());
-        let system = ClockSystem {
-            error_correlation_s: 300.0,
-            white_error_fraction: 0.1,
-            ..white(m)
-        };
-        let t = PriorTable::new(&system);
+        let t = PriorTable::new(&m, 1.0);
         for r in [0.37, 42.0, 3.1e3, 2.2e5] {
-            let direct = steady_predicted_var_m2(&system, r);
+            let direct = steady_predicted_var_m2(&m, 1.0, r);
             let tab = t.predicted_var_m2(r);
             assert!((tab / direct - 1.0).abs() < 0.01, "R {r}: {tab} vs {direct}");
         }

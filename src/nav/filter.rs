@@ -20,7 +20,7 @@
 //! shipped sessions: clock prediction coverage 95.0-97.6% at 1-300 s (deflation:
 //! 98-100% at 1-60 s).
 
-use nalgebra::{Matrix2, SMatrix, SVector, Vector4};
+use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::clock::ClockModel;
@@ -137,6 +137,9 @@ pub struct Prediction {
     pub t: GpsTime,
     pub x: State,
     pub p: Cov,
+    /// The clock block [b_s, d_s, b_d, d_d] as the epoch's solve may take it (see
+    /// [`ClockFilter::prior`]).
+    pub prior_p: Matrix4<f64>,
 }
 
 impl Prediction {
@@ -184,6 +187,8 @@ pub struct ClockFilter {
     /// Stationary variance of the common-mode error, m^2: the correlated share of
     /// the last snapshot clock variance.
     cm_var_m2: f64,
+    /// The clock block's covariance from deflated information (see `prior`).
+    prior_p: Matrix4<f64>,
 }
 
 impl ClockFilter {
@@ -196,6 +201,7 @@ impl ClockFilter {
             t: None,
             interval_s: None,
             cm_var_m2: 0.0,
+            prior_p: Matrix4::identity(),
         }
     }
 
@@ -253,6 +259,7 @@ impl ClockFilter {
         // tiny but positive: keeps the covariance definite before the first predict
         p[(BS, BS)] = 1e-6;
         p[(DS, DS)] = 1e-8;
+        self.prior_p = p.fixed_view::<4, 4>(BS, BS).into_owned();
         // the fix's clock error is the receiver clock's estimate error; its correlated
         // share is also (minus) the common-mode error's: cov(b_d, e_cm) = -var(e_cm)
         let cm_var = self.correlated_share() * fix.cov[(3, 3)].max(0.0);
@@ -299,10 +306,13 @@ impl ClockFilter {
         if self.cfg.position_model == PositionModel::Snapshot {
             forget_position(&mut p);
         }
+        let (f4, q4) = (f.fixed_view::<4, 4>(BS, BS), q.fixed_view::<4, 4>(BS, BS));
+        let prior_p = f4 * self.prior_p * f4.transpose() + q4;
         Some(Prediction {
             t: *t,
             x: f * self.x,
             p: symmetric(p),
+            prior_p: (prior_p + prior_p.transpose()) * 0.5,
         })
     }
 
@@ -311,9 +321,19 @@ impl ClockFilter {
     /// not the clock the pseudoranges will show: the solve weighs each satellite with
     /// its whole error (correlated share included) as independent of the prior, and
     /// a prior carrying the last epochs' common-mode error would not be (measured:
-    /// NEES 28 instead of 4 on static-csac).
+    /// NEES 28 instead of 4 on static-csac). Nor is the receiver clock's estimate
+    /// where the clock cannot be told from that error (a TCXO wanders as fast as the
+    /// errors decorrelate: its prior would share this epoch's error, and the solve
+    /// would count it twice). So the variance the solve gets is the one of deflated
+    /// information (1 + 2T/dt), carried beside the common-mode filter: what it says
+    /// of the clock is independent of this epoch's errors, at the price of being
+    /// conservative (measured: TCXO-aided availability 99.6% with the common-mode
+    /// variance, 97.1% deflated, 96.9% snapshot).
     pub fn prior(&self, pred: &Prediction) -> Prior {
-        let (clock_m, var) = pred.clock_m();
+        let (clock_m, mut var) = pred.clock_m();
+        if matches!(self.errors(), ErrorTreatment::CommonMode { .. }) {
+            var = total_clock_var(&pred.prior_p);
+        }
         if self.cfg.position_model == PositionModel::Snapshot {
             return Prior::clock(clock_m, var);
         }
@@ -341,8 +361,11 @@ impl ClockFilter {
         let errors = self.errors();
         let dt = pred.t.diff_s(&self.t.unwrap_or(pred.t)).max(1e-3);
         let (r_scale, h_cm) = errors.row_weighting(dt);
+        self.prior_p = pred.prior_p;
         if let Some(v) = snapshot_clock_var_m2(fix) {
             self.cm_var_m2 = self.correlated_share() * v;
+            let deflated = v * (1.0 + 2.0 * self.cfg.error_correlation_s / dt);
+            self.prior_p = deflated_update(&pred.prior_p, deflated);
         }
         for (row, resid) in fix.rows.iter().zip(&fix.residuals_m) {
             let mut h = State::zeros();
@@ -435,6 +458,22 @@ fn measurement_map() -> SMatrix<f64, 4, NX> {
     m[(3, BS)] = 1.0;
     m[(3, BD)] = 1.0;
     m
+}
+
+/// b_s + b_d's variance from the clock block.
+fn total_clock_var(p: &Matrix4<f64>) -> f64 {
+    p[(0, 0)] + p[(2, 2)] + 2.0 * p[(0, 2)]
+}
+
+/// The clock block updated with a scalar measurement of b_s + b_d of variance r
+/// (Joseph form): what the epoch's rows give the clock with the position unknown.
+fn deflated_update(p: &Matrix4<f64>, r_m2: f64) -> Matrix4<f64> {
+    let h = Vector4::new(1.0, 0.0, 1.0, 0.0);
+    let ph = p * h;
+    let k = ph / (h.dot(&ph) + r_m2);
+    let i_kh = Matrix4::identity() - k * h.transpose();
+    let p = i_kh * p * i_kh.transpose() + k * k.transpose() * r_m2;
+    (p + p.transpose()) * 0.5
 }
 
 /// The clock variance of the epoch's satellites alone (snapshot weights), m^2:
