@@ -342,18 +342,23 @@ fn clock_coasts_through_a_total_outage() {
     eprintln!("outage: predicted clock sigma after 60 s of coasting {last_sigma:.2} m");
 }
 
-/// The filter's predicted clock sigma covers the truth (the paper's Figures 3-4
-/// test, on the filter): from every 60th epoch of the shipped static sessions,
-/// coast 1, 10, 60 and 300 s and count the prediction errors inside +-1.96 sigma.
-#[test]
-fn filter_clock_prediction_coverage() {
+/// One coverage cell: a session, a coasting time, the fraction of prediction
+/// errors inside +-1.96 sigma and the number of predictions.
+type Cell = (&'static str, usize, f64, usize);
+
+/// Clock prediction coverage of the filter on the shipped static sessions
+/// (re-simulated with `seed`): from every 10th epoch after the first 10 minutes,
+/// coast 1, 10, 60 and 300 s and count the errors inside +-1.96 predicted sigma.
+fn coverage_cells(seed: u64) -> Vec<Cell> {
     let mut table = Vec::new();
     for (name, preset) in [
         ("static-tcxo", "tcxo-low"),
         ("static-csac", "csac"),
         ("static-rubidium", "rubidium"),
     ] {
-        let (s, sim) = shipped(name);
+        let (mut s, _) = shipped(name);
+        s.seed = seed;
+        let sim = simulate(&s, &replay_dir()).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("s.ubx");
         std::fs::write(&path, &sim.ubx).unwrap();
@@ -385,26 +390,59 @@ fn filter_clock_prediction_coverage() {
             table.push((name, dt, inside as f64 / n as f64, n));
         }
     }
+    table
+}
+
+/// Coverage pooled over the cells of one coasting time (weighted by their counts).
+fn pooled(cells: &[Cell], dt: usize) -> f64 {
+    let of_dt: Vec<_> = cells.iter().filter(|t| t.1 == dt).collect();
+    of_dt.iter().map(|t| t.2 * t.3 as f64).sum::<f64>() / of_dt.iter().map(|t| t.3 as f64).sum::<f64>()
+}
+
+/// The filter's predicted clock sigma covers the truth (the paper's Figures 3-4
+/// test, on the filter), on the shipped sessions: 95 +- 3% per coasting time.
+#[test]
+fn filter_clock_prediction_coverage() {
+    let table = coverage_cells(1);
     for (name, dt, c, n) in &table {
         eprintln!("{name} coasting {dt:>3} s: {:.1}% of {n} inside 1.96 sigma", c * 100.0);
     }
-    let all: f64 = table.iter().map(|t| t.2 * t.3 as f64).sum::<f64>() / table.iter().map(|t| t.3 as f64).sum::<f64>();
-    eprintln!("all: {:.1}%", all * 100.0);
-    assert!((0.92..=0.98).contains(&all), "coverage {all}");
-    // The criterion, per coasting time over the three shipped sessions: 95 +- 3%.
-    // Measured (every 10th epoch after the first 10 minutes): 97.6, 96.2, 95.0 and
-    // 93.5% at 1, 10, 60 and 300 s; cells 80-100% (the TCXO at 300 s the lowest).
-    // One hour holds only about a dozen independent 300-s errors, so single cells
-    // scatter: re-simulated with six seeds, every cell's mean is 93-99%.
+    // Measured: 97.6, 96.2, 95.0 and 93.5% at 1, 10, 60 and 300 s; cells 80-100%
+    // (the TCXO at 300 s the lowest). One hour holds only about a dozen
+    // independent 300-s errors, so single cells scatter (see the next test).
     for dt in [1usize, 10, 60, 300] {
-        let cells: Vec<_> = table.iter().filter(|t| t.1 == dt).collect();
-        let pooled =
-            cells.iter().map(|t| t.2 * t.3 as f64).sum::<f64>() / cells.iter().map(|t| t.3 as f64).sum::<f64>();
-        eprintln!("coasting {dt:>3} s: {:.1}% over the sessions", pooled * 100.0);
-        assert!((0.92..=0.98).contains(&pooled), "coasting {dt} s: {pooled}");
+        let p = pooled(&table, dt);
+        eprintln!("coasting {dt:>3} s: {:.1}% over the sessions", p * 100.0);
+        assert!((0.92..=0.98).contains(&p), "coasting {dt} s: {p}");
     }
     for (name, dt, c, _) in &table {
         assert!(*c >= 0.75, "{name} at {dt} s: {c}");
+    }
+}
+
+/// The same sessions re-simulated with six seeds: the scatter of single cells is
+/// sampling (every cell's mean is near 95%), not a mis-modelled clock.
+#[test]
+fn filter_clock_prediction_coverage_over_seeds() {
+    let runs: Vec<Vec<Cell>> = (1..=6).map(coverage_cells).collect();
+    for (i, (name, dt, _, _)) in runs[0].iter().enumerate() {
+        let each: Vec<f64> = runs.iter().map(|r| r[i].2).collect();
+        let mean = each.iter().sum::<f64>() / each.len() as f64;
+        let text: Vec<String> = each.iter().map(|c| format!("{:.0}", c * 100.0)).collect();
+        eprintln!(
+            "{name} {dt:>3} s: seeds {} -> mean {:.1}%",
+            text.join(" "),
+            mean * 100.0
+        );
+        // measured: 92.9-99.2% (the stable clocks over-cover at 300 s: the flicker
+        // coasting bound is conservative there)
+        assert!((0.92..=0.995).contains(&mean), "{name} at {dt} s: mean {mean}");
+    }
+    for dt in [1usize, 10, 60, 300] {
+        let all: Vec<Cell> = runs.iter().flatten().copied().collect();
+        let p = pooled(&all, dt);
+        eprintln!("coasting {dt:>3} s: {:.1}% over seeds and sessions", p * 100.0);
+        assert!((0.92..=0.98).contains(&p), "coasting {dt} s: {p}");
     }
 }
 
