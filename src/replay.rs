@@ -123,6 +123,7 @@ impl Replay {
             summary.leap_s = sol.leap_s;
             sink(&sol)
         };
+        let mut ready = Vec::with_capacity(2);
         loop {
             let ev = match self.next_event() {
                 Some(Ok(ev)) => ev,
@@ -134,11 +135,12 @@ impl Replay {
                 }
                 None => break,
             };
-            if let Some(sol) = self.session.push(ev) {
+            self.session.push_into(ev, &mut ready);
+            for sol in ready.drain(..) {
                 emit(sol, &mut summary)?;
             }
         }
-        if let Some(sol) = self.session.finish() {
+        for sol in self.session.finish() {
             emit(sol, &mut summary)?;
         }
         summary.epochs = self.session.epochs;

@@ -4,7 +4,7 @@
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use coastnav::engine::Engine;
 use coastnav::gnss::ephemeris::NavStore;
@@ -15,11 +15,19 @@ use coastnav::nav::wls::SolverConfig;
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    /// Per thread: the tests run side by side and count only their own.
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        // not during the thread's teardown, when the counter is gone
+        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -30,9 +38,9 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-#[test]
-fn engine_step_does_not_allocate() {
-    let epochs: Vec<_> = ObsReader::open(&common::data("goGPS_MATLAB/zimm0010.21o"))
+/// The ZIMM day's epochs and its broadcast ephemerides.
+fn zimm() -> (Vec<coastnav::obs::EpochObs>, NavStore) {
+    let epochs = ObsReader::open(&common::data("goGPS_MATLAB/zimm0010.21o"))
         .unwrap()
         .map(Result::unwrap)
         .collect();
@@ -42,6 +50,12 @@ fn engine_step_does_not_allocate() {
         store.insert(e);
     }
     store.iono = nav.iono;
+    (epochs, store)
+}
+
+#[test]
+fn engine_step_does_not_allocate() {
+    let (epochs, store) = zimm();
     // snapshot, and clock-aided with the position + clock filter
     let filter = FilterConfig {
         oscillator: "csac".into(),
@@ -54,13 +68,13 @@ fn engine_step_does_not_allocate() {
         for o in &epochs[..10] {
             engine.step(o, &store);
         }
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = allocations();
         // fixes and no-fix epochs alike (the day starts without enough ephemerides)
         let fixes = epochs[10..]
             .iter()
             .filter(|o| engine.step(o, &store).fix.is_ok())
             .count();
-        let allocated = ALLOCATIONS.load(Ordering::SeqCst) - before;
+        let allocated = allocations() - before;
         assert!(fixes > 2000, "{fixes} fixes");
         assert_eq!(
             allocated,
@@ -69,4 +83,33 @@ fn engine_step_does_not_allocate() {
             epochs.len() - 10
         );
     }
+}
+
+/// The session around the engine adds no allocation per epoch either: solutions
+/// go into a vector the caller reuses.
+#[test]
+fn session_push_into_does_not_allocate() {
+    use coastnav::obs::IngestEvent;
+    use coastnav::session::Session;
+
+    let (epochs, store) = zimm();
+    let mut session = Session::new(Engine::default(), store);
+    let mut out = Vec::with_capacity(2);
+    let mut events = epochs.into_iter().map(IngestEvent::Observations);
+    for ev in events.by_ref().take(10) {
+        session.push_into(ev, &mut out);
+        out.clear();
+    }
+    let rest: Vec<_> = events.collect();
+    let n = rest.len();
+    let mut solutions = 0;
+    let before = allocations();
+    for ev in rest {
+        session.push_into(ev, &mut out);
+        solutions += out.len();
+        out.clear();
+    }
+    let allocated = allocations() - before;
+    assert_eq!(solutions, n, "one solution per epoch at once (no NAV-PVT in RINEX)");
+    assert_eq!(allocated, 0, "{allocated} allocations in {n} session epochs");
 }

@@ -12,7 +12,7 @@ use super::record::{self, SharedRecorder};
 use super::source::SourceEvent;
 use crate::ingest::ubx::{UbxCounts, UbxDecoder};
 use crate::obs::IngestEvent;
-use crate::session::Session;
+use crate::session::{Session, Solution};
 
 /// Start the engine. It returns the decoder's counts once the source has sent
 /// `End` or gone, after publishing the last epoch.
@@ -35,6 +35,8 @@ fn run(
 ) -> UbxCounts {
     let mut decoder = UbxDecoder::new();
     let mut events = Vec::new();
+    // at most two solutions per event: room for them once, not per epoch
+    let mut solutions = Vec::with_capacity(2);
     while let Some(ev) = rx.blocking_recv() {
         match ev {
             SourceEvent::Bytes(bytes) => {
@@ -43,7 +45,7 @@ fn run(
                     record::write_shared(r, &bytes);
                 }
                 decoder.push(&bytes, &mut events);
-                step(&mut session, &mut events, publisher);
+                step(&mut session, &mut events, &mut solutions, publisher);
             }
             SourceEvent::Up(what) => {
                 tracing::info!("source up: {what}");
@@ -55,17 +57,19 @@ fn run(
         }
     }
     decoder.finish(&mut events);
-    step(&mut session, &mut events, publisher);
-    if let Some(sol) = session.finish() {
+    step(&mut session, &mut events, &mut solutions, publisher);
+    for sol in session.finish() {
         publisher.publish(&sol);
     }
     tracing::info!("end of input: {} epochs, {} fixes", session.epochs, session.fixes);
     *decoder.counts()
 }
 
-fn step(session: &mut Session, events: &mut Vec<IngestEvent>, publisher: &Publisher) {
+/// Each solution is published as soon as the event that completes it is read.
+fn step(session: &mut Session, events: &mut Vec<IngestEvent>, solutions: &mut Vec<Solution>, publisher: &Publisher) {
     for ev in events.drain(..) {
-        if let Some(sol) = session.push(ev) {
+        session.push_into(ev, solutions);
+        for sol in solutions.drain(..) {
             publisher.publish(&sol);
         }
     }
