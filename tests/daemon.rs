@@ -9,20 +9,19 @@
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{Shutdown, TcpStream};
-use std::os::unix::net::{UnixListener, UnixStream};
+use std::os::unix::net::UnixListener;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::mpsc;
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use coastnav::sim::generate::simulate;
 use coastnav::sim::scenario::Scenario;
 use serde_json::Value;
-use serialport::SerialPort;
 
-const STARTUP: Duration = Duration::from_secs(30);
-const RUN_LIMIT: Duration = Duration::from_secs(60);
+#[path = "common/daemon.rs"]
+mod harness;
+use harness::{pty, retry, spawn_run, unix, wait_for_log, wait_with_limit, Daemon, RUN_LIMIT, STARTUP};
 
 fn replay_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("replay")
@@ -57,113 +56,6 @@ fn replay_jsonl(file: &Path) -> Vec<u8> {
 fn native_subscriber(sock: &Path) -> std::thread::JoinHandle<Vec<Value>> {
     let native = unix(sock);
     std::thread::spawn(move || BufReader::new(native).lines().map(|l| json(&l.unwrap())).collect())
-}
-
-/// A running `coastnav run`, its stderr collected.
-struct Daemon {
-    child: Child,
-    stderr: Arc<Mutex<String>>,
-    gpsd: Option<String>,
-}
-
-impl Daemon {
-    fn start(args: &[&str]) -> Daemon {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_coastnav"))
-            .arg("run")
-            .args(args)
-            .env_remove("RUST_LOG")
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start coastnav run");
-        let stderr = Arc::new(Mutex::new(String::new()));
-        let (ready_tx, ready_rx) = mpsc::channel();
-        let pipe = child.stderr.take().unwrap();
-        let log = stderr.clone();
-        std::thread::spawn(move || {
-            for line in BufReader::new(pipe).lines().map_while(Result::ok) {
-                if line.starts_with("coastnav: serving") {
-                    let _ = ready_tx.send(line.clone());
-                }
-                log.lock().unwrap().push_str(&(line + "\n"));
-            }
-        });
-        let ready = ready_rx
-            .recv_timeout(STARTUP)
-            .unwrap_or_else(|_| panic!("daemon not serving: {}", stderr.lock().unwrap()));
-        let gpsd = ready
-            .split(" and gpsd ")
-            .nth(1)
-            .filter(|a| *a != "off")
-            .map(String::from);
-        Daemon { child, stderr, gpsd }
-    }
-
-    fn gpsd(&self) -> &str {
-        self.gpsd.as_deref().expect("gpsd on")
-    }
-
-    /// Wait for the exit; its status and all of stderr.
-    fn wait(mut self) -> (ExitStatus, String) {
-        let status = wait_with_limit(&mut self.child, RUN_LIMIT);
-        // the reader thread ends with the pipe
-        let deadline = Instant::now() + Duration::from_secs(5);
-        while !self.stderr.lock().unwrap().contains("coastnav: stopped") && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        let text = self.stderr.lock().unwrap().clone();
-        (status, text)
-    }
-
-    fn terminate(self) -> (ExitStatus, String) {
-        let ok = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(ok.success());
-        self.wait()
-    }
-
-    fn rss_kb(&self) -> u64 {
-        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id())).unwrap();
-        let line = status.lines().find(|l| l.starts_with("VmRSS:")).unwrap();
-        line.split_whitespace().nth(1).unwrap().parse().unwrap()
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn wait_with_limit(child: &mut Child, limit: Duration) -> ExitStatus {
-    let deadline = Instant::now() + limit;
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        assert!(Instant::now() < deadline, "process did not exit within {limit:?}");
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-/// Connect, retrying while the listener comes up (bounded).
-fn retry<T>(mut f: impl FnMut() -> std::io::Result<T>) -> T {
-    let deadline = Instant::now() + STARTUP;
-    loop {
-        match f() {
-            Ok(s) => return s,
-            Err(e) if Instant::now() > deadline => panic!("cannot connect: {e}"),
-            Err(_) => std::thread::sleep(Duration::from_millis(20)),
-        }
-    }
-}
-
-fn unix(path: &Path) -> UnixStream {
-    let s = retry(|| UnixStream::connect(path));
-    s.set_read_timeout(Some(RUN_LIMIT)).unwrap();
-    s
 }
 
 fn tcp(addr: &str) -> TcpStream {
@@ -521,13 +413,7 @@ fn rand_bytes(n: usize) -> Vec<u8> {
 
 /// Runs `coastnav run` expected to fail at start: its one-line error.
 fn refused(args: &[&str]) -> String {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_coastnav"))
-        .arg("run")
-        .args(args)
-        .env_remove("RUST_LOG")
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_run(args);
     let status = wait_with_limit(&mut child, Duration::from_secs(20));
     let mut err = String::new();
     child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
@@ -659,29 +545,11 @@ fn epochs_of(ubx: &[u8]) -> Vec<&[u8]> {
     cuts.windows(2).map(|w| &ubx[w[0]..w[1]]).collect()
 }
 
-fn pty() -> (serialport::TTYPort, serialport::TTYPort, PathBuf) {
-    let (master, slave) = serialport::TTYPort::pair().expect("pty pair");
-    let name = slave.name().expect("slave name");
-    (master, slave, PathBuf::from(name))
-}
-
 /// Point `link` at `target` atomically (a receiver re-plugged under the same name).
 fn relink(link: &Path, target: &Path) {
     let tmp = link.with_extension("new");
     std::os::unix::fs::symlink(target, &tmp).unwrap();
     std::fs::rename(&tmp, link).unwrap();
-}
-
-fn wait_for_log(d: &Daemon, needle: &str, count: usize) {
-    let deadline = Instant::now() + STARTUP;
-    while d.stderr.lock().unwrap().matches(needle).count() < count {
-        assert!(
-            Instant::now() < deadline,
-            "no {needle:?} x{count} in: {}",
-            d.stderr.lock().unwrap()
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// A virtual serial receiver (pty pair behind a symlink) delivering a session an
