@@ -10,7 +10,7 @@ use coastnav::daemon::record::{RecordConfig, RecordError, Recorder};
 use coastnav::daemon::serial::{run_serial_with, SerialStream};
 use coastnav::daemon::source::SourceEvent;
 use coastnav::daemon::tcp::{run_tcp_with, Supervision};
-use coastnav::daemon::ubx_setup::{self, frame, Generation, SetupError};
+use coastnav::daemon::ubx_setup::{self, frame, Generation, SetupError, SetupMode};
 use rand::{Rng, RngCore, SeedableRng};
 use serialport::{SerialPort, TTYPort};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -40,11 +40,10 @@ struct Source {
 }
 
 impl Source {
-    fn serial(path: PathBuf, setup_rate_ms: Option<u16>, policy: Supervision) -> Self {
+    fn serial(path: PathBuf, setup: Option<(SetupMode, u16)>, policy: Supervision) -> Self {
         let (tx, rx) = mpsc::channel(64);
         let (stop, shutdown) = watch::channel(false);
-        let task =
-            tokio::spawn(async move { run_serial_with(&path, 115_200, setup_rate_ms, &policy, tx, shutdown).await });
+        let task = tokio::spawn(async move { run_serial_with(&path, 115_200, setup, &policy, tx, shutdown).await });
         Source { rx, stop, task }
     }
 
@@ -243,41 +242,43 @@ async fn tcp_streams_reconnects_and_resumes() {
 
 // --- receiver set-up --------------------------------------------------------
 
-/// Hand-computed frames (Python, independent of the code under test) at 1000 ms.
+/// Hand-computed frames (Python, independent of the code under test) at 1000 ms:
+/// CFG-VALSET RAWX, SFRBX, NAV-PVT, RATE-MEAS; CFG-MSG RAWX, SFRBX, NAV-PVT, CFG-RATE.
+const F9_FRAMES: [&[u8]; 4] = [
+    &[
+        0xb5, 0x62, 0x06, 0x8a, 0x0e, 0x00, 0x00, 0x01, 0x00, 0x00, 0xa7, 0x02, 0x91, 0x20, 0x01, 0xa5, 0x02, 0x91,
+        0x20, 0x01, 0x53, 0xbe,
+    ],
+    &[
+        0xb5, 0x62, 0x06, 0x8a, 0x0e, 0x00, 0x00, 0x01, 0x00, 0x00, 0x34, 0x02, 0x91, 0x20, 0x01, 0x32, 0x02, 0x91,
+        0x20, 0x01, 0x6d, 0x01,
+    ],
+    &[
+        0xb5, 0x62, 0x06, 0x8a, 0x0e, 0x00, 0x00, 0x01, 0x00, 0x00, 0x09, 0x00, 0x91, 0x20, 0x01, 0x07, 0x00, 0x91,
+        0x20, 0x01, 0x13, 0x62,
+    ],
+    &[
+        0xb5, 0x62, 0x06, 0x8a, 0x0a, 0x00, 0x00, 0x01, 0x00, 0x00, 0x01, 0x00, 0x21, 0x30, 0xe8, 0x03, 0xd8, 0xc4,
+    ],
+];
+const M8_FRAMES: [&[u8]; 4] = [
+    &[
+        0xb5, 0x62, 0x06, 0x01, 0x08, 0x00, 0x02, 0x15, 0x00, 0x01, 0x00, 0x01, 0x00, 0x00, 0x28, 0x4e,
+    ],
+    &[
+        0xb5, 0x62, 0x06, 0x01, 0x08, 0x00, 0x02, 0x13, 0x00, 0x01, 0x00, 0x01, 0x00, 0x00, 0x26, 0x40,
+    ],
+    &[
+        0xb5, 0x62, 0x06, 0x01, 0x08, 0x00, 0x01, 0x07, 0x00, 0x01, 0x00, 0x01, 0x00, 0x00, 0x19, 0xe4,
+    ],
+    &[
+        0xb5, 0x62, 0x06, 0x08, 0x06, 0x00, 0xe8, 0x03, 0x01, 0x00, 0x01, 0x00, 0x01, 0x39,
+    ],
+];
+
 #[test]
 fn setup_messages_are_byte_exact() {
-    let f9: [&[u8]; 4] = [
-        &[
-            0xb5, 0x62, 0x06, 0x8a, 0x0e, 0x00, 0x00, 0x01, 0x00, 0x00, 0xa7, 0x02, 0x91, 0x20, 0x01, 0xa5, 0x02, 0x91,
-            0x20, 0x01, 0x53, 0xbe,
-        ],
-        &[
-            0xb5, 0x62, 0x06, 0x8a, 0x0e, 0x00, 0x00, 0x01, 0x00, 0x00, 0x34, 0x02, 0x91, 0x20, 0x01, 0x32, 0x02, 0x91,
-            0x20, 0x01, 0x6d, 0x01,
-        ],
-        &[
-            0xb5, 0x62, 0x06, 0x8a, 0x0e, 0x00, 0x00, 0x01, 0x00, 0x00, 0x09, 0x00, 0x91, 0x20, 0x01, 0x07, 0x00, 0x91,
-            0x20, 0x01, 0x13, 0x62,
-        ],
-        &[
-            0xb5, 0x62, 0x06, 0x8a, 0x0a, 0x00, 0x00, 0x01, 0x00, 0x00, 0x01, 0x00, 0x21, 0x30, 0xe8, 0x03, 0xd8, 0xc4,
-        ],
-    ];
-    let m8: [&[u8]; 4] = [
-        &[
-            0xb5, 0x62, 0x06, 0x01, 0x08, 0x00, 0x02, 0x15, 0x00, 0x01, 0x00, 0x01, 0x00, 0x00, 0x28, 0x4e,
-        ],
-        &[
-            0xb5, 0x62, 0x06, 0x01, 0x08, 0x00, 0x02, 0x13, 0x00, 0x01, 0x00, 0x01, 0x00, 0x00, 0x26, 0x40,
-        ],
-        &[
-            0xb5, 0x62, 0x06, 0x01, 0x08, 0x00, 0x01, 0x07, 0x00, 0x01, 0x00, 0x01, 0x00, 0x00, 0x19, 0xe4,
-        ],
-        &[
-            0xb5, 0x62, 0x06, 0x08, 0x06, 0x00, 0xe8, 0x03, 0x01, 0x00, 0x01, 0x00, 0x01, 0x39,
-        ],
-    ];
-    for (generation, expected) in [(Generation::F9, f9), (Generation::M8, m8)] {
+    for (generation, expected) in [(Generation::F9, F9_FRAMES), (Generation::M8, M8_FRAMES)] {
         let got = ubx_setup::messages(generation, 1000);
         assert_eq!(got.len(), expected.len());
         for (msg, want) in got.iter().zip(expected) {
@@ -304,20 +305,22 @@ fn chatter() -> Vec<u8> {
     out
 }
 
+/// What a fake receiver returns: its port, everything it wrote, every frame it got.
+type Faked = (SerialStream, Vec<u8>, Vec<Vec<u8>>);
+
 /// A fake u-blox on a pty master: for each complete UBX frame it receives, chatter
-/// then the answer `answer(frame)`; after `frames` frames it returns its port and
-/// everything it wrote. (A silent receiver is just a master nobody writes to.)
-async fn fake_receiver(master: TTYPort, answer: impl Fn(&[u8]) -> Answer, frames: usize) -> (SerialStream, Vec<u8>) {
+/// then the answer `answer(frame)`; after `frames` frames it returns.
+/// (A silent receiver is just a master nobody writes to.)
+async fn fake_receiver(master: TTYPort, answer: impl Fn(&[u8]) -> Answer, frames: usize) -> Faked {
     let mut port = SerialStream::from_port(master).unwrap();
-    let (mut inbox, mut written, mut seen) = (Vec::new(), Vec::new(), 0);
+    let (mut inbox, mut written, mut received) = (Vec::new(), Vec::new(), Vec::new());
     let mut buf = [0u8; 512];
-    while seen < frames {
+    while received.len() < frames {
         let n = port.read(&mut buf).await.unwrap();
         inbox.extend_from_slice(&buf[..n]);
         while inbox.len() >= 8 && inbox.len() >= 8 + u16::from_le_bytes([inbox[4], inbox[5]]) as usize {
             let len = 8 + u16::from_le_bytes([inbox[4], inbox[5]]) as usize;
             let msg: Vec<u8> = inbox.drain(..len).collect();
-            seen += 1;
             let mut reply = chatter();
             match answer(&msg) {
                 Answer::Ack => reply.extend(frame(0x05, 0x01, &msg[2..4])),
@@ -325,9 +328,10 @@ async fn fake_receiver(master: TTYPort, answer: impl Fn(&[u8]) -> Answer, frames
             }
             port.write_all(&reply).await.unwrap();
             written.extend(reply);
+            received.push(msg);
         }
     }
-    (port, written)
+    (port, written, received)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -341,7 +345,7 @@ async fn setup_succeeds_when_every_message_is_acked() {
         .unwrap();
     assert_eq!(report.generation, Generation::F9);
     assert_eq!(report.acked.len(), 4);
-    let (_master, written) = fake.await.unwrap();
+    let (_master, written, _) = fake.await.unwrap();
     // Everything the receiver said meanwhile is kept, in order, for the engine.
     assert_eq!(passthrough, written);
 }
@@ -415,13 +419,58 @@ async fn setup_falls_back_to_m8_messages_when_valset_is_refused() {
 async fn serial_source_sets_up_the_receiver_and_forwards_every_byte() {
     let (master, _slave, path) = pty();
     let fake = tokio::spawn(fake_receiver(master, |_| Answer::Ack, 4));
-    let mut src = Source::serial(path, Some(1000), quick(5.0));
-    let (mut port, mut written) = fake.await.unwrap();
+    let mut src = Source::serial(path, Some((SetupMode::Auto, 1000)), quick(5.0));
+    let (mut port, mut written, received) = fake.await.unwrap();
+    assert_eq!(received, F9_FRAMES);
     assert!(src.up().await.contains("receiver set up (F9"));
     port.write_all(b"after set-up").await.unwrap();
     written.extend(b"after set-up");
     assert_eq!(src.bytes(written.len()).await, written);
     src.stop().await;
+}
+
+/// `setup=m8`: the serial source sends exactly the four M8 frames, never a
+/// CFG-VALSET, and streams once they are acknowledged.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn serial_source_with_setup_m8_sends_only_the_m8_frames() {
+    let (master, _slave, path) = pty();
+    let fake = tokio::spawn(fake_receiver(master, |_| Answer::Ack, 4));
+    let mut src = Source::serial(path, Some((SetupMode::Only(Generation::M8), 1000)), quick(5.0));
+    let (mut port, mut written, received) = fake.await.unwrap();
+    assert_eq!(received, M8_FRAMES);
+    assert!(src.up().await.contains("receiver set up (M8"));
+    assert_eq!(nothing_more(&mut port).await, b"");
+    port.write_all(b"after set-up").await.unwrap();
+    written.extend(b"after set-up");
+    assert_eq!(src.bytes(written.len()).await, written);
+    src.stop().await;
+}
+
+/// `setup=f9` on a receiver that refuses CFG-VALSET: no M8 fallback. The source
+/// streams after the one refused frame (`Up` comes once set-up is over, so
+/// anything more would already be waiting on the pty).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn serial_source_with_setup_f9_does_not_fall_back() {
+    let (master, _slave, path) = pty();
+    let fake = tokio::spawn(fake_receiver(master, |_| Answer::Nak, 1));
+    let mut src = Source::serial(path, Some((SetupMode::Only(Generation::F9), 1000)), quick(5.0));
+    let (mut port, written, received) = fake.await.unwrap();
+    assert_eq!(received, F9_FRAMES[..1]);
+    let up = src.up().await;
+    assert!(!up.contains("set up"), "{up}");
+    assert_eq!(nothing_more(&mut port).await, b"");
+    assert_eq!(src.bytes(written.len()).await, written);
+    src.stop().await;
+}
+
+/// Whatever is already waiting on the port, without waiting for more. (A frame
+/// of a wrong fallback would have been written a whole ACK timeout before `Up`.)
+async fn nothing_more(port: &mut SerialStream) -> Vec<u8> {
+    let mut buf = [0u8; 512];
+    match tokio::time::timeout(Duration::ZERO, port.read(&mut buf)).await {
+        Ok(r) => buf[..r.unwrap()].to_vec(),
+        Err(_) => Vec::new(),
+    }
 }
 
 // --- recorder ---------------------------------------------------------------

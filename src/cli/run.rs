@@ -16,7 +16,7 @@ pub struct RunArgs {
     /// Configuration file (TOML, see config/coastnav.toml; `[daemon]` section).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// serial:DEVICE[?baud=N&setup=true], tcp:HOST:PORT or replay:FILE[?pace=realtime|max|xN].
+    /// serial:DEVICE[?baud=N&setup=auto|f9|m8], tcp:HOST:PORT or replay:FILE[?pace=realtime|max|xN].
     #[arg(long, value_name = "SRC")]
     source: Option<String>,
     /// The native Unix socket (default $XDG_RUNTIME_DIR/coastnav.sock, else /tmp/coastnav.sock).

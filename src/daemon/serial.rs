@@ -1,4 +1,4 @@
-//! A u-blox receiver on a serial port (`serial:/dev/ttyACM0?baud=115200&setup=true`).
+//! A u-blox receiver on a serial port (`serial:/dev/ttyACM0?baud=115200&setup=auto`).
 //!
 //! The port is read through tokio's reactor ([`SerialStream`]: the `TTYPort`'s
 //! fd in an `AsyncFd`) rather than a `spawn_blocking` read loop: no thread to
@@ -25,7 +25,7 @@ use tracing::{error, info};
 
 use super::source::SourceEvent;
 use super::tcp::{supervise, Supervision};
-use super::ubx_setup::{self, DEFAULT_RATE_MS};
+use super::ubx_setup::{self, SetupMode, DEFAULT_RATE_MS};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SourceError {
@@ -55,30 +55,31 @@ pub fn check_device(path: &Path) -> Result<(), SourceError> {
     Ok(())
 }
 
-/// Stream the receiver on `path` into `tx` until `shutdown` is true; with
-/// `setup`, enable RAWX, SFRBX and NAV-PVT at 1 Hz on every (re)connection.
+/// Stream the receiver on `path` into `tx` until `shutdown` is true; with a
+/// `setup` mode, enable RAWX, SFRBX and NAV-PVT at 1 Hz on every (re)connection.
 pub async fn run_serial(
     path: &Path,
     baud: u32,
-    setup: bool,
+    setup: Option<SetupMode>,
     tx: mpsc::Sender<SourceEvent>,
     shutdown: watch::Receiver<bool>,
 ) {
-    let rate_ms = setup.then_some(DEFAULT_RATE_MS);
-    run_serial_with(path, baud, rate_ms, &Supervision::default(), tx, shutdown).await
+    let setup = setup.map(|mode| (mode, DEFAULT_RATE_MS));
+    run_serial_with(path, baud, setup, &Supervision::default(), tx, shutdown).await
 }
 
-/// [`run_serial`] with a set-up rate (`None`: no set-up) and a supervision policy.
+/// [`run_serial`] with a set-up mode and rate in ms (`None`: no set-up) and a
+/// supervision policy.
 pub async fn run_serial_with(
     path: &Path,
     baud: u32,
-    setup_rate_ms: Option<u16>,
+    setup: Option<(SetupMode, u16)>,
     policy: &Supervision,
     tx: mpsc::Sender<SourceEvent>,
     mut shutdown: watch::Receiver<bool>,
 ) {
     let label = format!("serial:{}", path.display());
-    let connect = || connect(path, baud, setup_rate_ms);
+    let connect = || connect(path, baud, setup);
     supervise(&label, policy, connect, &tx, &mut shutdown).await
 }
 
@@ -86,14 +87,14 @@ pub async fn run_serial_with(
 /// the port itself.
 type SetUpPort = tokio::io::Chain<io::Cursor<Vec<u8>>, SerialStream>;
 
-async fn connect(path: &Path, baud: u32, setup_rate_ms: Option<u16>) -> io::Result<(SetUpPort, String)> {
+async fn connect(path: &Path, baud: u32, setup: Option<(SetupMode, u16)>) -> io::Result<(SetUpPort, String)> {
     let mut port = SerialStream::open(path, baud)?;
     let mut early = Vec::new();
     let mut what = format!("opened {} at {baud} baud", path.display());
-    if let Some(rate_ms) = setup_rate_ms {
+    if let Some((mode, rate_ms)) = setup {
         // A receiver that refuses set-up may still be configured already: stream
         // what it sends rather than retrying a set-up that will fail again.
-        match ubx_setup::setup_any(&mut port, rate_ms, &mut early).await {
+        match ubx_setup::setup_mode(&mut port, mode, rate_ms, &mut early).await {
             Ok(report) => {
                 info!(device = %path.display(), "receiver set up ({:?}): {}", report.generation, report.acked.join(", "));
                 what.push_str(&format!(", receiver set up ({:?}, {rate_ms} ms)", report.generation));

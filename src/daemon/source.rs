@@ -6,6 +6,8 @@
 use std::path::PathBuf;
 use std::str::FromStr;
 
+use super::ubx_setup::{Generation, SetupMode};
+
 /// What a source task sends to the engine thread.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SourceEvent {
@@ -34,9 +36,13 @@ pub enum Pace {
 /// A source, parsed from its `--source` / `source` string.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SourceSpec {
-    /// A u-blox receiver on a serial port; `setup` enables RXM-RAWX, RXM-SFRBX and
-    /// NAV-PVT at start (waiting for ACK-ACK).
-    Serial { path: PathBuf, baud: u32, setup: bool },
+    /// A u-blox receiver on a serial port; a `setup` mode enables RXM-RAWX,
+    /// RXM-SFRBX and NAV-PVT on every (re)connection (waiting for ACK-ACK).
+    Serial {
+        path: PathBuf,
+        baud: u32,
+        setup: Option<SetupMode>,
+    },
     /// A receiver shared over TCP (str2str, ser2net).
     Tcp { addr: String },
     /// A recorded UBX byte stream (plain or gzip) replayed like a live receiver.
@@ -46,7 +52,7 @@ pub enum SourceSpec {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SourceSpecError {
     #[error(
-        "source {0:?}: expected serial:DEVICE[?baud=N&setup=true], tcp:HOST:PORT or replay:FILE[?pace=realtime|max|xN]"
+        "source {0:?}: expected serial:DEVICE[?baud=N&setup=auto|f9|m8], tcp:HOST:PORT or replay:FILE[?pace=realtime|max|xN]"
     )]
     Scheme(String),
     #[error("source {spec:?}: {why}")]
@@ -84,9 +90,16 @@ impl FromStr for SourceSpec {
                     .unwrap_or(Some(DEFAULT_BAUD))
                     .ok_or_else(|| invalid("baud must be a positive integer".into()))?;
                 let setup = match get("setup") {
-                    None | Some("false") => false,
-                    Some("true") => true,
-                    Some(v) => return Err(invalid(format!("setup must be true or false, not {v:?}"))),
+                    None | Some("false") => None,
+                    // `true` was the only set-up before generations could be chosen
+                    Some("auto" | "true") => Some(SetupMode::Auto),
+                    Some("f9") => Some(SetupMode::Only(Generation::F9)),
+                    Some("m8") => Some(SetupMode::Only(Generation::M8)),
+                    Some(v) => {
+                        return Err(invalid(format!(
+                            "setup must be auto, f9, m8, true (auto) or false, not {v:?}"
+                        )))
+                    }
                 };
                 Ok(SourceSpec::Serial {
                     path: PathBuf::from(target),
@@ -157,15 +170,31 @@ mod tests {
             SourceSpec::Serial {
                 path: "/dev/ttyACM0".into(),
                 baud: 9600,
-                setup: true
+                setup: Some(SetupMode::Auto)
             }
         );
+        for (query, setup) in [
+            ("setup=auto", Some(SetupMode::Auto)),
+            ("setup=f9", Some(SetupMode::Only(Generation::F9))),
+            ("setup=m8", Some(SetupMode::Only(Generation::M8))),
+            ("setup=false", None),
+        ] {
+            assert_eq!(
+                format!("serial:/dev/ttyACM0?{query}").parse::<SourceSpec>().unwrap(),
+                SourceSpec::Serial {
+                    path: "/dev/ttyACM0".into(),
+                    baud: DEFAULT_BAUD,
+                    setup
+                },
+                "{query}"
+            );
+        }
         assert_eq!(
             "serial:/dev/ttyUSB1".parse::<SourceSpec>().unwrap(),
             SourceSpec::Serial {
                 path: "/dev/ttyUSB1".into(),
                 baud: DEFAULT_BAUD,
-                setup: false
+                setup: None
             }
         );
         assert_eq!(
@@ -202,6 +231,7 @@ mod tests {
             "serial:/dev/x?baud=0",
             "serial:/dev/x?parity=odd",
             "serial:/dev/x?setup=yes",
+            "serial:/dev/x?setup=m10",
             "tcp:localhost",
             "tcp:localhost:99999",
             "replay:f.ubx?pace=x0",

@@ -40,6 +40,16 @@ pub enum Generation {
     F9,
 }
 
+/// Which set-up a serial source sends (`setup=auto|f9|m8` in its source string).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SetupMode {
+    /// The F9 messages, and the M8 ones if the receiver does not know CFG-VALSET
+    /// ([`setup_any`]; also `setup=true`).
+    Auto,
+    /// This generation's messages only: no fallback.
+    Only(Generation),
+}
+
 /// One configuration message, framed, and what its ACK must name.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ConfigMessage {
@@ -234,6 +244,22 @@ where
         acked.push(msg.name);
     }
     Ok(SetupReport { generation, acked })
+}
+
+/// The set-up `mode` asks for: [`setup_any`] or [`setup`] of one generation.
+pub async fn setup_mode<S>(
+    stream: &mut S,
+    mode: SetupMode,
+    rate_ms: u16,
+    passthrough: &mut Vec<u8>,
+) -> Result<SetupReport, SetupError>
+where
+    S: AsyncRead + AsyncWrite + Unpin,
+{
+    match mode {
+        SetupMode::Auto => setup_any(stream, rate_ms, passthrough).await,
+        SetupMode::Only(generation) => setup(stream, generation, rate_ms, passthrough).await,
+    }
 }
 
 /// F9-generation set-up, and if the receiver does not know CFG-VALSET (NAK or no
