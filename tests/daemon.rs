@@ -813,3 +813,91 @@ fn real_log_at_its_real_rate_through_a_pty() {
     assert_eq!(got.len(), expected.len(), "daemon: {stderr}");
     assert_eq!(got[..], expected[..], "daemon lines differ from coastnav replay's");
 }
+
+/// The next connection on `listener` within the start-up bound.
+fn accept_within(listener: &std::net::TcpListener) -> TcpStream {
+    listener.set_nonblocking(true).unwrap();
+    let deadline = Instant::now() + STARTUP;
+    loop {
+        match listener.accept() {
+            Ok((conn, _)) => {
+                conn.set_nonblocking(false).unwrap();
+                return conn;
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock && Instant::now() < deadline => {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            Err(e) => panic!("no connection from the daemon: {e}"),
+        }
+    }
+}
+
+/// `n` lines from the subscriber, each within the bound.
+fn take_lines(lines: &mpsc::Receiver<String>, n: usize, d: &Daemon) -> Vec<String> {
+    (0..n)
+        .map(|i| {
+            lines
+                .recv_timeout(RUN_LIMIT)
+                .unwrap_or_else(|_| panic!("line {i} of {n} missing: {}", d.log()))
+        })
+        .collect()
+}
+
+/// A receiver shared over TCP (a loopback listener playing str2str or ser2net):
+/// the daemon connects, its lines equal `coastnav replay`'s for the same bytes;
+/// the receiver drops the connection half-way, the daemon reconnects, and the
+/// stream resumes where it stopped with the engine's state kept.
+#[test]
+fn tcp_receiver_dropped_and_reconnected() {
+    let dir = tempfile::tempdir().unwrap();
+    let ubx_path = session(dir.path(), 60.0);
+    let ubx = std::fs::read(&ubx_path).unwrap();
+    let expected = String::from_utf8(replay_jsonl(&ubx_path)).unwrap();
+    let expected: Vec<&str> = expected.lines().collect();
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let sock = dir.path().join("coastnav.sock");
+    // the source starts once the subscriber is in: it sees every epoch
+    let d = Daemon::start(&[
+        "-v",
+        "--source",
+        &format!("tcp:{addr}"),
+        "--socket",
+        sock.to_str().unwrap(),
+        "--gpsd",
+        "off",
+        "--wait-clients",
+        "1",
+    ]);
+    let client = unix(&sock);
+    let (tx, lines) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(client).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let chunks = epochs_of(&ubx);
+    let half = chunks.len() / 2;
+    // the simulator sends no NAV-PVT: each epoch is published at its RAWX
+    let epochs_in = |cs: &[&[u8]]| cs.iter().filter(|c| c.starts_with(&[0xB5, 0x62, 0x02, 0x15])).count();
+
+    let mut conn = accept_within(&listener);
+    for c in &chunks[..half] {
+        conn.write_all(c).unwrap();
+    }
+    let mut got = take_lines(&lines, epochs_in(&chunks[..half]), &d);
+    drop(conn);
+    wait_for_log(&d, "source down", 1);
+    let mut conn = accept_within(&listener);
+    wait_for_log(&d, "source up", 2);
+    for c in &chunks[half..] {
+        conn.write_all(c).unwrap();
+    }
+    got.extend(take_lines(&lines, epochs_in(&chunks[half..]), &d));
+    let (status, stderr) = d.terminate();
+    assert!(status.success(), "{stderr}");
+    assert_eq!(got.len(), expected.len());
+    assert_eq!(got, expected, "daemon lines differ from coastnav replay's");
+}
