@@ -65,6 +65,8 @@ pub struct DaemonConfig {
     pub record_max_age_s: f64,
     /// Allow the gpsd listener on a non-loopback address.
     pub listen_any: bool,
+    /// NMEA out: `DEVICE[?baud=N]` or `pty:PATH` (see `daemon::nmea_out`).
+    pub nmea_out: Option<String>,
 }
 
 /// gpsd's own port, on loopback only.
@@ -83,6 +85,7 @@ impl Default for DaemonConfig {
             record_max_mb: 64.0,
             record_max_age_s: 3600.0,
             listen_any: false,
+            nmea_out: None,
         }
     }
 }
@@ -123,14 +126,8 @@ impl DaemonConfig {
     }
 
     fn validate(&self) -> Result<(), ConfigError> {
-        if let Some(src) = &self.source {
-            src.parse::<crate::daemon::source::SourceSpec>()
-                .map_err(|e| ConfigError::InvalidText {
-                    key: "daemon.source",
-                    value: src.clone(),
-                    why: e.to_string(),
-                })?;
-        }
+        parses::<crate::daemon::source::SourceSpec>("daemon.source", &self.source)?;
+        parses::<crate::daemon::nmea_out::NmeaOutSpec>("daemon.nmea_out", &self.nmea_out)?;
         if self.socket_mode > 0o777 {
             return Err(ConfigError::InvalidText {
                 key: "daemon.socket_mode",
@@ -163,6 +160,21 @@ impl DaemonConfig {
             "must be positive",
         )?;
         self.gpsd_addr().map(|_| ())
+    }
+}
+
+/// A string key, when set, parses as a `T`; the error names the key.
+fn parses<T: std::str::FromStr>(key: &'static str, value: &Option<String>) -> Result<(), ConfigError>
+where
+    T::Err: std::fmt::Display,
+{
+    match value {
+        Some(v) => v.parse::<T>().map(drop).map_err(|e| ConfigError::InvalidText {
+            key,
+            value: v.clone(),
+            why: e.to_string(),
+        }),
+        None => Ok(()),
     }
 }
 
@@ -336,6 +348,7 @@ mod tests {
         named("[daemon]\ngpsd = \"localhost\"\n", "daemon.gpsd");
         named("[daemon]\ngpsd = \"0.0.0.0:2947\"\n", "listen_any");
         named("[daemon]\nsource = \"usb:x\"\n", "daemon.source");
+        named("[daemon]\nnmea_out = \"pty:\"\n", "daemon.nmea_out");
         let cfg = Config::parse("[daemon]\ngpsd = \"0.0.0.0:2947\"\nlisten_any = true\ngpsd_off = 1\n");
         assert!(cfg.unwrap_err().to_string().contains("gpsd_off"));
         let cfg = Config::parse("[daemon]\ngpsd = \"\"\nsocket_mode = 0o600\n").unwrap();

@@ -461,6 +461,15 @@ fn configuration_errors_are_one_clear_line() {
     let e = refused(&args);
     assert!(e.contains(&addr), "{e}");
 
+    // NMEA out to a device that is not there, and a bad spec
+    let mut args = base.to_vec();
+    args.extend(["--gpsd", "off", "--nmea-out", "/dev/coastnav-no-such-tty?baud=4800"]);
+    let e = refused(&args);
+    assert!(e.contains("nmea_out") && e.contains("/dev/coastnav-no-such-tty"), "{e}");
+    let mut args = base.to_vec();
+    args.extend(["--gpsd", "off", "--nmea-out", "pty:"]);
+    assert!(refused(&args).contains("daemon.nmea_out"));
+
     let live = UnixListener::bind(&sock).unwrap();
     let mut args = base.to_vec();
     args.extend(["--gpsd", "off"]);
@@ -900,4 +909,81 @@ fn tcp_receiver_dropped_and_reconnected() {
     assert!(status.success(), "{stderr}");
     assert_eq!(got.len(), expected.len());
     assert_eq!(got, expected, "daemon lines differ from coastnav replay's");
+}
+
+/// `--nmea-out` to a serial device (a pty slave): the sentences equal, byte for
+/// byte, those a gpsd NMEA watcher gets; every sentence is framed with a valid
+/// checksum and parses with the `nmea` crate; GGA and RMC once per epoch.
+#[test]
+fn nmea_out_to_a_serial_pty_carries_the_watchers_sentences() {
+    let dir = tempfile::tempdir().unwrap();
+    let ubx = session(dir.path(), 30.0);
+    let epochs = String::from_utf8(replay_jsonl(&ubx)).unwrap().lines().count();
+    let (master, _slave, slave_path) = pty();
+    let sock = dir.path().join("coastnav.sock");
+    let d = Daemon::start(&[
+        "--source",
+        &source(&ubx, "x10"),
+        "--socket",
+        sock.to_str().unwrap(),
+        "--gpsd",
+        "127.0.0.1:0",
+        "--nmea-out",
+        &format!("{}?baud=4800", slave_path.display()),
+        "--exit-at-end",
+        "--wait-clients",
+        "1",
+    ]);
+    // the plotter: reads until it has seen every epoch's GGA (bounded by the read timeout)
+    let plotter = std::thread::spawn(move || {
+        let mut master = master;
+        serialport::SerialPort::set_timeout(&mut master, RUN_LIMIT).unwrap();
+        let mut text = String::new();
+        for line in BufReader::new(master).lines() {
+            let line = line.expect("NMEA from the daemon within the bound");
+            text.push_str(&line);
+            text.push('\n');
+            if text.matches("$GPGGA").count() == epochs && line.starts_with("$GPGBS") {
+                break;
+            }
+        }
+        text
+    });
+    let watcher = tcp(d.gpsd());
+    let mut wr = watcher.try_clone().unwrap();
+    wr.write_all(b"?WATCH={\"enable\":true,\"nmea\":true}\n").unwrap();
+    let watched: String = BufReader::new(watcher)
+        .lines()
+        .map(Result::unwrap)
+        .filter(|l| l.starts_with('$'))
+        .map(|l| l + "\n")
+        .collect();
+    let (status, stderr) = d.wait();
+    assert!(status.success(), "{stderr}");
+    assert_eq!(stopped_count(&stderr, "dropped messages"), 0, "{stderr}");
+    let plotted = plotter.join().unwrap();
+    // the pty's line discipline may turn CR LF into LF LF: compare the sentences
+    let sentences = |t: &str| {
+        t.lines()
+            .map(|l| l.trim_end().to_string())
+            .filter(|l| !l.is_empty())
+            .collect::<Vec<_>>()
+    };
+    let (plotted, watched) = (sentences(&plotted), sentences(&watched));
+    assert_eq!(plotted, watched, "nmea_out differs from the gpsd NMEA watcher");
+    let mut kinds: HashMap<String, usize> = HashMap::new();
+    for s in &plotted {
+        assert!(nmea_checksum_ok(s), "{s}");
+        *kinds.entry(s[3..6].to_string()).or_default() += 1;
+        // the crate reads GBS's error fields as a lat/lon pair (see tests/publish.rs)
+        if !s.starts_with("$GPGBS") {
+            ::nmea::parse_str(s).unwrap_or_else(|e| panic!("{s}: {e:?}"));
+        }
+    }
+    for kind in ["GGA", "RMC", "GST", "GBS"] {
+        assert_eq!(kinds.get(kind), Some(&epochs), "{kind}: {kinds:?}");
+    }
+    for kind in ["GSA", "GSV"] {
+        assert!(kinds.get(kind).is_some_and(|n| *n >= epochs), "{kind}: {kinds:?}");
+    }
 }

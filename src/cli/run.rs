@@ -28,6 +28,9 @@ pub struct RunArgs {
     /// Record the raw input under this directory.
     #[arg(long, value_name = "DIR")]
     record: Option<PathBuf>,
+    /// NMEA sentences out to DEVICE[?baud=N] (default 4800) or pty:PATH (a new pty linked at PATH).
+    #[arg(long, value_name = "DEVICE|pty:PATH")]
+    nmea_out: Option<String>,
     /// Receiver oscillator preset, preset file, or "none" (as for replay).
     #[arg(long, value_name = "PRESET|none|FILE")]
     oscillator: Option<String>,
@@ -76,6 +79,7 @@ fn options(args: RunArgs) -> anyhow::Result<DaemonOptions> {
         d.gpsd = if g == "off" { String::new() } else { g };
     }
     d.record_dir = args.record.or(d.record_dir.take());
+    d.nmea_out = args.nmea_out.or(d.nmea_out.take());
     if let Some(osc) = args.oscillator {
         cfg.filter.oscillator = osc;
     }
@@ -100,6 +104,7 @@ fn options(args: RunArgs) -> anyhow::Result<DaemonOptions> {
             max_bytes: (d.record_max_mb > 0.0).then_some((d.record_max_mb * 1e6) as u64),
             max_age_s: (d.record_max_age_s > 0.0).then_some(d.record_max_age_s),
         }),
+        nmea_out: d.nmea_out.as_deref().map(str::parse).transpose()?,
         exit_at_end: args.exit_at_end,
         wait_clients: args.wait_clients,
         solver: cfg.solver,

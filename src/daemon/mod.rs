@@ -6,6 +6,7 @@
 
 pub mod engine_thread;
 pub mod gpsd_server;
+pub mod nmea_out;
 pub mod publisher;
 pub mod record;
 pub mod replay_source;
@@ -37,6 +38,7 @@ use crate::nav::oscillator::OscillatorError;
 use crate::nav::wls::SolverConfig;
 use crate::session::Session;
 use gpsd_server::GpsdServer;
+use nmea_out::{NmeaOut, NmeaOutSpec};
 use publisher::Publisher;
 use source::SourceSpec;
 use status::{Stats, Status};
@@ -64,6 +66,8 @@ pub enum DaemonError {
     #[error(transparent)]
     Record(#[from] record::RecordError),
     #[error(transparent)]
+    NmeaOut(#[from] nmea_out::NmeaOutError),
+    #[error(transparent)]
     Oscillator(#[from] OscillatorError),
     #[error("{what}: {source}")]
     Io { what: &'static str, source: std::io::Error },
@@ -82,6 +86,8 @@ pub struct DaemonOptions {
     pub status_interval: Duration,
     /// Record the raw input (rotating files), when set.
     pub record: Option<RecordConfig>,
+    /// NMEA sentences to a serial port or a pty, when set.
+    pub nmea_out: Option<NmeaOutSpec>,
     /// Stop once a replay has been served (tests, CI) instead of waiting for a signal.
     pub exit_at_end: bool,
     /// Hold the source until this many clients are subscribed (tests, demos).
@@ -95,6 +101,7 @@ pub struct Daemon {
     opts: DaemonOptions,
     unix: UnixServer,
     gpsd: Option<GpsdServer>,
+    nmea_out: Option<NmeaOut>,
     engine: Engine,
     recorder: Option<SharedRecorder>,
 }
@@ -128,11 +135,13 @@ impl Daemon {
             }
             None => None,
         };
+        let nmea_out = opts.nmea_out.as_ref().map(NmeaOut::open).transpose()?;
         let unix = UnixServer::bind(&opts.socket, opts.socket_mode)?;
         Ok(Daemon {
             opts,
             unix,
             gpsd,
+            nmea_out,
             engine,
             recorder,
         })
@@ -154,6 +163,7 @@ impl Daemon {
             opts,
             unix,
             gpsd,
+            nmea_out,
             engine,
             recorder,
         } = self;
@@ -169,6 +179,11 @@ impl Daemon {
         servers.spawn(unix.serve(publisher.clone(), shutdown.clone()));
         if let Some(g) = gpsd {
             servers.spawn(g.serve(publisher.clone(), shutdown.clone()));
+        }
+        if let Some(n) = nmea_out {
+            // subscribed now: it gets every epoch from the first
+            let sub = publisher.subscribe("nmea_out".into());
+            servers.spawn(n.serve(sub, shutdown.clone()));
         }
         let status = tokio::spawn(status::report_every(stats.clone(), opts.status_interval));
         let flusher = recorder

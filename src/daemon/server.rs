@@ -3,12 +3,14 @@
 
 use std::collections::VecDeque;
 use std::future::Future;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use tokio::io::{AsyncWrite, AsyncWriteExt};
 use tokio::sync::{watch, Notify};
 use tokio::task::JoinSet;
+
+use super::publisher::{Published, Subscription};
 
 /// How long clients get at shutdown to take the epochs already published.
 pub const DRAIN_TIMEOUT: Duration = Duration::from_secs(2);
@@ -122,6 +124,36 @@ impl<T> Outbox<T> {
             }
             // notify_one keeps a permit: a push between the unlock and here is not missed
             self.ready.notified().await;
+        }
+    }
+}
+
+/// Move each published epoch into `outbox` as `wrap(epoch)`, counting what the
+/// outbox loses, until the publisher goes; at the shutdown, what is already
+/// published is moved too.
+pub async fn forward_epochs<T>(
+    sub: &mut Subscription,
+    outbox: &Outbox<T>,
+    wrap: impl Fn(Arc<Published>) -> T,
+    shutdown: &mut Shutdown,
+) {
+    let send = |sub: &mut Subscription, p| {
+        if !outbox.push(wrap(p)) {
+            sub.lost(1);
+        }
+    };
+    loop {
+        tokio::select! {
+            p = sub.next() => match p {
+                Some(p) => send(sub, p),
+                None => return,
+            },
+            () = stopped(shutdown) => {
+                while let Some(p) = sub.try_next() {
+                    send(sub, p);
+                }
+                return;
+            }
         }
     }
 }

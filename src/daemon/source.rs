@@ -85,10 +85,7 @@ impl FromStr for SourceSpec {
         match scheme {
             "serial" => {
                 allow(&["baud", "setup"])?;
-                let baud = get("baud")
-                    .map(|b| b.parse::<u32>().ok().filter(|b| *b > 0))
-                    .unwrap_or(Some(DEFAULT_BAUD))
-                    .ok_or_else(|| invalid("baud must be a positive integer".into()))?;
+                let baud = parse_baud(get("baud"), DEFAULT_BAUD).map_err(invalid)?;
                 let setup = match get("setup") {
                     None | Some("false") => None,
                     // `true` was the only set-up before generations could be chosen
@@ -133,7 +130,13 @@ impl FromStr for SourceSpec {
 /// u-blox USB/UART default rate.
 pub const DEFAULT_BAUD: u32 = 115_200;
 
-fn parse_query(q: &str) -> Result<Vec<(String, String)>, String> {
+/// A `baud=` value (`None`: `default`).
+pub(crate) fn parse_baud(v: Option<&str>, default: u32) -> Result<u32, String> {
+    v.map_or(Some(default), |b| b.parse::<u32>().ok().filter(|b| *b > 0))
+        .ok_or_else(|| "baud must be a positive integer".into())
+}
+
+pub(crate) fn parse_query(q: &str) -> Result<Vec<(String, String)>, String> {
     q.split('&')
         .filter(|p| !p.is_empty())
         .map(|p| {

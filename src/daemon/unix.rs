@@ -12,7 +12,7 @@ use tokio::net::{UnixListener, UnixStream};
 
 use super::publisher::Publisher;
 use super::publisher::{JsonLine, Subscription};
-use super::server::{accept_loop, run_client, stopped, Outbox, Shutdown};
+use super::server::{accept_loop, forward_epochs, run_client, Outbox, Shutdown};
 use super::DaemonError;
 
 /// The listening socket; its file is removed when this is dropped.
@@ -97,31 +97,17 @@ async fn client(stream: UnixStream, mut sub: Subscription, queue_depth: usize, m
     sub.count_as_client();
     let (mut rd, wr) = stream.into_split();
     let outbox = Outbox::new(queue_depth);
-    let forward = async {
-        // clients have nothing to say; reading notices a client that closed before
-        // the next epoch, and keeps its stray bytes from piling up in the kernel
+    // clients have nothing to say; reading notices a client that closed before
+    // the next epoch, and keeps its stray bytes from piling up in the kernel
+    let discard_input = async {
         let mut scratch = [0u8; 512];
-        let mut reading = true;
-        loop {
-            tokio::select! {
-                r = rd.read(&mut scratch), if reading => reading = matches!(r, Ok(n) if n > 0),
-                p = sub.next() => match p {
-                    Some(p) => {
-                        if !outbox.push(JsonLine(p)) {
-                            sub.lost(1);
-                        }
-                    }
-                    None => return,
-                },
-                () = stopped(&mut shutdown) => {
-                    while let Some(p) = sub.try_next() {
-                        if !outbox.push(JsonLine(p)) {
-                            sub.lost(1);
-                        }
-                    }
-                    return;
-                }
-            }
+        while matches!(rd.read(&mut scratch).await, Ok(n) if n > 0) {}
+        std::future::pending::<()>().await
+    };
+    let forward = async {
+        tokio::select! {
+            () = forward_epochs(&mut sub, &outbox, JsonLine, &mut shutdown) => {}
+            () = discard_input => {}
         }
     };
     run_client(&outbox, wr, forward).await;
