@@ -987,3 +987,86 @@ fn nmea_out_to_a_serial_pty_carries_the_watchers_sentences() {
         assert!(kinds.get(kind).is_some_and(|n| *n >= epochs), "{kind}: {kinds:?}");
     }
 }
+
+/// Lines from a serial port until one starts with `prefix` (each read bounded).
+fn read_until(port: &mut BufReader<serialport::TTYPort>, prefix: &str) -> String {
+    let mut line = String::new();
+    while !line.starts_with(prefix) {
+        line.clear();
+        port.read_line(&mut line).expect("NMEA within the bound");
+    }
+    line
+}
+
+fn open_port(path: &Path) -> BufReader<serialport::TTYPort> {
+    let port = serialport::new(path.to_string_lossy(), 4800)
+        .timeout(RUN_LIMIT)
+        .open_native()
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    BufReader::new(port)
+}
+
+/// `--nmea-out pty:PATH`: the daemon makes a pty, links it from PATH for a
+/// plotter to open, and removes the link at exit.
+#[test]
+fn nmea_out_pty_is_linked_for_a_plotter() {
+    let dir = tempfile::tempdir().unwrap();
+    let ubx = session(dir.path(), 600.0);
+    let link = dir.path().join("nmea");
+    let sock = dir.path().join("coastnav.sock");
+    let d = Daemon::start(&[
+        "--source",
+        &source(&ubx, "x10"),
+        "--socket",
+        sock.to_str().unwrap(),
+        "--gpsd",
+        "off",
+        "--nmea-out",
+        &format!("pty:{}", link.display()),
+    ]);
+    assert!(std::fs::read_link(&link).unwrap().starts_with("/dev/pts"));
+    let mut plotter = open_port(&link);
+    let gga = read_until(&mut plotter, "$GPGGA");
+    assert!(nmea_checksum_ok(gga.trim_end()), "{gga}");
+    let (status, stderr) = d.terminate();
+    assert!(status.success(), "{stderr}");
+    assert!(std::fs::symlink_metadata(&link).is_err(), "link left behind");
+}
+
+/// A plotter's serial adapter unplugged (the pty behind a symlink goes away):
+/// the daemon logs it, keeps trying, and writes to the adapter plugged back.
+#[test]
+fn nmea_out_device_unplugged_and_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let ubx = session(dir.path(), 600.0);
+    let link = dir.path().join("ttyPLOTTER");
+    let (master, slave, slave_path) = pty();
+    std::os::unix::fs::symlink(&slave_path, &link).unwrap();
+    let sock = dir.path().join("coastnav.sock");
+    let d = Daemon::start(&[
+        "-v",
+        "--source",
+        &source(&ubx, "x10"),
+        "--socket",
+        sock.to_str().unwrap(),
+        "--gpsd",
+        "off",
+        "--nmea-out",
+        link.to_str().unwrap(),
+    ]);
+    let mut plotter = BufReader::new(master);
+    serialport::SerialPort::set_timeout(plotter.get_mut(), RUN_LIMIT).unwrap();
+    read_until(&mut plotter, "$GPGGA");
+    drop(plotter);
+    drop(slave);
+    wait_for_log(&d, "write failed; reopening", 1);
+    let (master, _slave, slave_path) = pty();
+    relink(&link, &slave_path);
+    wait_for_log(&d, "reopened", 1);
+    let mut plotter = BufReader::new(master);
+    serialport::SerialPort::set_timeout(plotter.get_mut(), RUN_LIMIT).unwrap();
+    let gga = read_until(&mut plotter, "$GPGGA");
+    assert!(nmea_checksum_ok(gga.trim_end()), "{gga}");
+    let (status, stderr) = d.terminate();
+    assert!(status.success(), "{stderr}");
+}

@@ -115,10 +115,15 @@ pub fn wait_with_limit(child: &mut Child, limit: Duration) -> ExitStatus {
     }
 }
 
+/// A pty pair and the slave's path. Both ends are close-on-exec: `pair()`
+/// opens them without it, and a daemon started meanwhile (by this test or one
+/// beside it) would otherwise hold the master open, so that closing it here
+/// would never hang up the slave.
 pub fn pty() -> (serialport::TTYPort, serialport::TTYPort, PathBuf) {
     let (master, slave) = serialport::TTYPort::pair().expect("pty pair");
     let name = slave.name().expect("slave name");
-    (master, slave, PathBuf::from(name))
+    let cloexec = |p: serialport::TTYPort| p.try_clone_native().expect("dup the pty with FD_CLOEXEC");
+    (cloexec(master), cloexec(slave), PathBuf::from(name))
 }
 
 pub fn wait_for_log(d: &Daemon, needle: &str, count: usize) {
