@@ -5,7 +5,8 @@
 //! byte of an epoch returned to the moment its line was read. Also the daemon's
 //! resident memory at start, half-way and at the end.
 //!
-//! `COASTNAV_LATENCY_EPOCHS` (default 10000: 1000 s) shortens the run.
+//! `COASTNAV_LATENCY_EPOCHS` (default 10000: 1000 s) shortens the run;
+//! `COASTNAV_LATENCY_DAEMON_LOG=PATH` keeps the daemon's stderr (`-v`) there.
 
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Write};
@@ -79,6 +80,9 @@ fn main() {
     rss.push(("end", daemon.rss_kb()));
     let (status, log) = daemon.terminate();
     assert!(status.success(), "daemon: {status}: {log}");
+    if let Some(path) = std::env::var_os("COASTNAV_LATENCY_DAEMON_LOG") {
+        std::fs::write(&path, &log).expect("write the daemon's log");
+    }
     let lines = subscriber.join().expect("subscriber thread");
 
     // line -> epoch by its time of week (every epoch has a distinct one)
