@@ -59,7 +59,7 @@ fn run(
     decoder.finish(&mut events);
     step(&mut session, &mut events, &mut solutions, publisher);
     for sol in session.finish() {
-        publisher.publish(&sol);
+        publisher.publish(sol);
     }
     tracing::info!("end of input: {} epochs, {} fixes", session.epochs, session.fixes);
     *decoder.counts()
@@ -70,7 +70,7 @@ fn step(session: &mut Session, events: &mut Vec<IngestEvent>, solutions: &mut Ve
     for ev in events.drain(..) {
         session.push_into(ev, solutions);
         for sol in solutions.drain(..) {
-            publisher.publish(&sol);
+            publisher.publish(sol);
         }
     }
 }

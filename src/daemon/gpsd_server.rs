@@ -121,13 +121,13 @@ impl Conversation {
     pub fn epoch(&self, p: &Published) -> String {
         let mut out = String::new();
         if self.watch.wants_json() {
-            out += &p.gpsd_reports;
+            out += &p.gpsd().reports;
         }
         if self.watch.wants_integrity() {
-            out += &p.integrity_line;
+            out += &p.gpsd().integrity_line;
         }
         if self.watch.wants_nmea() {
-            out += &p.nmea;
+            out += p.nmea();
         }
         out
     }
@@ -138,9 +138,9 @@ fn poll(latest: Option<&Published>) -> gpsd::Poll {
         class: "POLL",
         time: gpsd::iso8601(SystemTime::now()),
         active: 1,
-        tpv: latest.map(|p| p.tpv.clone()).into_iter().collect(),
-        gst: latest.and_then(|p| p.gst.clone()).into_iter().collect(),
-        sky: latest.map(|p| p.sky.clone()).into_iter().collect(),
+        tpv: latest.map(|p| p.gpsd().tpv.clone()).into_iter().collect(),
+        gst: latest.and_then(|p| p.gpsd().gst.clone()).into_iter().collect(),
+        sky: latest.map(|p| p.gpsd().sky.clone()).into_iter().collect(),
     }
 }
 

@@ -219,7 +219,7 @@ struct NmeaText(Arc<Published>);
 
 impl AsRef<[u8]> for NmeaText {
     fn as_ref(&self) -> &[u8] {
-        self.0.nmea.as_bytes()
+        self.0.nmea().as_bytes()
     }
 }
 

@@ -1,11 +1,12 @@
-//! Fan-out: each epoch is rendered once (native JSON line, gpsd objects, NMEA)
-//! and broadcast (`tokio::sync::broadcast`: sending never waits). Each client
-//! task moves the epochs at once into its own `server::Outbox` of `queue_depth`
-//! messages, so a client whose socket is full loses the oldest there (counted,
-//! logged at most every few seconds) while it is stuck, not only once it reads
-//! again; the broadcast's own lag (a starved task) is counted the same way.
+//! Fan-out: each epoch is rendered once (the native JSON line at once, gpsd
+//! objects and NMEA when a client first wants them) and broadcast
+//! (`tokio::sync::broadcast`: sending never waits). Each client task moves the
+//! epochs at once into its own `server::Outbox` of `queue_depth` messages, so a
+//! client whose socket is full loses the oldest there (counted, logged at most
+//! every few seconds) while it is stuck, not only once it reads again; the
+//! broadcast's own lag (a starved task) is counted the same way.
 
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant, SystemTime};
 
 use tokio::sync::broadcast::{self, error::RecvError, error::TryRecvError};
@@ -18,45 +19,74 @@ use crate::session::Solution;
 /// Lost messages are logged per client at most this often.
 const DROP_LOG_INTERVAL: Duration = Duration::from_secs(10);
 
-/// One epoch, pre-rendered for every kind of client.
+/// One epoch for every kind of client. The native line is rendered at once
+/// (every native client wants it, and it is what `coastnav replay` writes); the
+/// gpsd objects and the NMEA sentences at most once, by the first client that
+/// wants them, so an epoch nobody watches over gpsd or NMEA costs the engine
+/// thread nothing for them.
 #[derive(Debug)]
 pub struct Published {
     /// The `coastnav replay` line, `\n`-terminated.
     pub json_line: String,
+    pub fix: bool,
+    pub integrity_available: bool,
+    sol: Solution,
+    device: Arc<str>,
+    gpsd: OnceLock<GpsdReports>,
+    nmea: OnceLock<String>,
+}
+
+/// The gpsd protocol's view of one epoch.
+#[derive(Debug)]
+pub struct GpsdReports {
     /// TPV, SKY and GST lines (CR LF), for gpsd JSON watchers.
-    pub gpsd_reports: String,
+    pub reports: String,
     pub integrity_line: String,
-    pub nmea: String,
     /// Kept as objects for POLL.
     pub tpv: Tpv,
     pub sky: Sky,
     pub gst: Option<Gst>,
-    pub fix: bool,
-    pub integrity_available: bool,
 }
 
 impl Published {
-    pub fn render(sol: &Solution, device: &str) -> Self {
-        let (out, leap_s) = (&sol.outcome, sol.leap_s);
-        let tpv = gpsd::tpv(out, leap_s, device);
-        let sky = gpsd::sky(out, leap_s, device);
-        let gst = gpsd::gst(out, leap_s, device);
-        let integrity = gpsd::integrity(out, leap_s, device);
-        let mut gpsd_reports = gpsd::to_line(&tpv) + &gpsd::to_line(&sky);
-        if let Some(g) = &gst {
-            gpsd_reports += &gpsd::to_line(g);
-        }
+    pub fn render(sol: Solution, device: Arc<str>) -> Self {
+        let out = &sol.outcome;
         Published {
-            json_line: json::to_string(out, leap_s, sol.receiver_fix.as_ref()) + "\n",
-            gpsd_reports,
-            integrity_line: gpsd::to_line(&integrity),
-            nmea: nmea::sentences(out, leap_s, &nmea::NmeaSet::ALL),
-            tpv,
-            sky,
-            gst,
+            json_line: json::to_string(out, sol.leap_s, sol.receiver_fix.as_ref()) + "\n",
             fix: out.fix.is_ok(),
-            integrity_available: integrity.available,
+            integrity_available: json::integrity(&out.integrity, &out.excluded, &out.held_out).available,
+            sol,
+            device,
+            gpsd: OnceLock::new(),
+            nmea: OnceLock::new(),
         }
+    }
+
+    /// TPV, SKY, GST and INTEGRITY, rendered on first use.
+    pub fn gpsd(&self) -> &GpsdReports {
+        self.gpsd.get_or_init(|| {
+            let (out, leap_s, device) = (&self.sol.outcome, self.sol.leap_s, &*self.device);
+            let tpv = gpsd::tpv(out, leap_s, device);
+            let sky = gpsd::sky(out, leap_s, device);
+            let gst = gpsd::gst(out, leap_s, device);
+            let mut reports = gpsd::to_line(&tpv) + &gpsd::to_line(&sky);
+            if let Some(g) = &gst {
+                reports += &gpsd::to_line(g);
+            }
+            GpsdReports {
+                reports,
+                integrity_line: gpsd::to_line(&gpsd::integrity(out, leap_s, device)),
+                tpv,
+                sky,
+                gst,
+            }
+        })
+    }
+
+    /// The NMEA sentences, rendered on first use.
+    pub fn nmea(&self) -> &str {
+        self.nmea
+            .get_or_init(|| nmea::sentences(&self.sol.outcome, self.sol.leap_s, &nmea::NmeaSet::ALL))
     }
 }
 
@@ -66,7 +96,7 @@ pub struct Publisher {
     tx: broadcast::Sender<Arc<Published>>,
     latest: Mutex<Option<Arc<Published>>>,
     /// The gpsd DEVICE path: the source as given.
-    pub device: String,
+    pub device: Arc<str>,
     /// Messages each client may have waiting.
     pub queue_depth: usize,
     activated: Mutex<Option<SystemTime>>,
@@ -78,7 +108,7 @@ impl Publisher {
         Publisher {
             tx: broadcast::Sender::new(queue_depth),
             latest: Mutex::new(None),
-            device,
+            device: device.into(),
             queue_depth,
             activated: Mutex::new(None),
             stats,
@@ -86,9 +116,10 @@ impl Publisher {
     }
 
     /// Render and send one epoch; never blocks.
-    pub fn publish(&self, sol: &Solution) {
-        let p = Arc::new(Published::render(sol, &self.device));
+    pub fn publish(&self, sol: Solution) {
+        let p = Arc::new(Published::render(sol, self.device.clone()));
         self.stats.record(p.fix, p.integrity_available);
+        // latest first: a client that has the epoch and asks ?POLL gets it too
         *self.latest.lock().unwrap_or_else(|e| e.into_inner()) = Some(p.clone());
         // no subscribers is not an error: the epoch is simply not wanted
         let _ = self.tx.send(p);
