@@ -920,26 +920,17 @@ fn nmea_out_to_a_serial_pty_carries_the_watchers_sentences() {
     let ubx = session(dir.path(), 30.0);
     let epochs = String::from_utf8(replay_jsonl(&ubx)).unwrap().lines().count();
     let (master, _slave, slave_path) = pty();
-    let sock = dir.path().join("coastnav.sock");
-    let d = Daemon::start(&[
-        "--source",
-        &source(&ubx, "x10"),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
-        "127.0.0.1:0",
-        "--nmea-out",
-        &format!("{}?baud=4800", slave_path.display()),
-        "--exit-at-end",
-        "--wait-clients",
-        "1",
-    ]);
+    let nmea_out = format!("{}?baud=4800", slave_path.display());
+    let d = nmea_daemon(
+        dir.path(),
+        &ubx,
+        &nmea_out,
+        &["--gpsd", "127.0.0.1:0", "--exit-at-end", "--wait-clients", "1"],
+    );
     // the plotter: reads until it has seen every epoch's GGA (bounded by the read timeout)
     let plotter = std::thread::spawn(move || {
-        let mut master = master;
-        serialport::SerialPort::set_timeout(&mut master, RUN_LIMIT).unwrap();
         let mut text = String::new();
-        for line in BufReader::new(master).lines() {
+        for line in plotter(master).lines() {
             let line = line.expect("NMEA from the daemon within the bound");
             text.push_str(&line);
             text.push('\n');
@@ -988,22 +979,37 @@ fn nmea_out_to_a_serial_pty_carries_the_watchers_sentences() {
     }
 }
 
-/// Lines from a serial port until one starts with `prefix` (each read bounded).
-fn read_until(port: &mut BufReader<serialport::TTYPort>, prefix: &str) -> String {
+/// `coastnav run` replaying `ubx` ten times faster than real time, its NMEA
+/// out to `nmea_out`, with the `extra` flags.
+fn nmea_daemon(dir: &Path, ubx: &Path, nmea_out: &str, extra: &[&str]) -> Daemon {
+    let (src, sock) = (source(ubx, "x10"), dir.join("coastnav.sock"));
+    let mut args = vec![
+        "--source",
+        &src,
+        "--socket",
+        sock.to_str().unwrap(),
+        "--nmea-out",
+        nmea_out,
+    ];
+    args.extend(extra);
+    Daemon::start(&args)
+}
+
+/// A plotter's end of a serial line: reads bounded by the run limit.
+fn plotter(mut port: serialport::TTYPort) -> BufReader<serialport::TTYPort> {
+    serialport::SerialPort::set_timeout(&mut port, RUN_LIMIT).unwrap();
+    BufReader::new(port)
+}
+
+/// The next GGA sentence from a plotter's port, checksum checked.
+fn next_gga(port: &mut BufReader<serialport::TTYPort>) -> String {
     let mut line = String::new();
-    while !line.starts_with(prefix) {
+    while !line.starts_with("$GPGGA") {
         line.clear();
         port.read_line(&mut line).expect("NMEA within the bound");
     }
+    assert!(nmea_checksum_ok(line.trim_end()), "{line}");
     line
-}
-
-fn open_port(path: &Path) -> BufReader<serialport::TTYPort> {
-    let port = serialport::new(path.to_string_lossy(), 4800)
-        .timeout(RUN_LIMIT)
-        .open_native()
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    BufReader::new(port)
 }
 
 /// `--nmea-out pty:PATH`: the daemon makes a pty, links it from PATH for a
@@ -1013,21 +1019,12 @@ fn nmea_out_pty_is_linked_for_a_plotter() {
     let dir = tempfile::tempdir().unwrap();
     let ubx = session(dir.path(), 600.0);
     let link = dir.path().join("nmea");
-    let sock = dir.path().join("coastnav.sock");
-    let d = Daemon::start(&[
-        "--source",
-        &source(&ubx, "x10"),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
-        "off",
-        "--nmea-out",
-        &format!("pty:{}", link.display()),
-    ]);
+    let d = nmea_daemon(dir.path(), &ubx, &format!("pty:{}", link.display()), &["--gpsd", "off"]);
     assert!(std::fs::read_link(&link).unwrap().starts_with("/dev/pts"));
-    let mut plotter = open_port(&link);
-    let gga = read_until(&mut plotter, "$GPGGA");
-    assert!(nmea_checksum_ok(gga.trim_end()), "{gga}");
+    let port = serialport::new(link.to_string_lossy(), 4800)
+        .open_native()
+        .unwrap_or_else(|e| panic!("{}: {e}", link.display()));
+    next_gga(&mut plotter(port));
     let (status, stderr) = d.terminate();
     assert!(status.success(), "{stderr}");
     assert!(std::fs::symlink_metadata(&link).is_err(), "link left behind");
@@ -1042,31 +1039,14 @@ fn nmea_out_device_unplugged_and_back() {
     let link = dir.path().join("ttyPLOTTER");
     let (master, slave, slave_path) = pty();
     std::os::unix::fs::symlink(&slave_path, &link).unwrap();
-    let sock = dir.path().join("coastnav.sock");
-    let d = Daemon::start(&[
-        "-v",
-        "--source",
-        &source(&ubx, "x10"),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
-        "off",
-        "--nmea-out",
-        link.to_str().unwrap(),
-    ]);
-    let mut plotter = BufReader::new(master);
-    serialport::SerialPort::set_timeout(plotter.get_mut(), RUN_LIMIT).unwrap();
-    read_until(&mut plotter, "$GPGGA");
-    drop(plotter);
+    let d = nmea_daemon(dir.path(), &ubx, link.to_str().unwrap(), &["-v", "--gpsd", "off"]);
+    next_gga(&mut plotter(master));
     drop(slave);
     wait_for_log(&d, "write failed; reopening", 1);
     let (master, _slave, slave_path) = pty();
     relink(&link, &slave_path);
     wait_for_log(&d, "reopened", 1);
-    let mut plotter = BufReader::new(master);
-    serialport::SerialPort::set_timeout(plotter.get_mut(), RUN_LIMIT).unwrap();
-    let gga = read_until(&mut plotter, "$GPGGA");
-    assert!(nmea_checksum_ok(gga.trim_end()), "{gga}");
+    next_gga(&mut plotter(master));
     let (status, stderr) = d.terminate();
     assert!(status.success(), "{stderr}");
 }
