@@ -9,20 +9,19 @@
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{Shutdown, TcpStream};
-use std::os::unix::net::{UnixListener, UnixStream};
+use std::os::unix::net::UnixListener;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::mpsc;
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use coastnav::sim::generate::simulate;
 use coastnav::sim::scenario::Scenario;
 use serde_json::Value;
-use serialport::SerialPort;
 
-const STARTUP: Duration = Duration::from_secs(30);
-const RUN_LIMIT: Duration = Duration::from_secs(60);
+#[path = "common/daemon.rs"]
+mod harness;
+use harness::{pty, retry, spawn_run, unix, wait_for_log, wait_with_limit, Daemon, RUN_LIMIT, STARTUP};
 
 fn replay_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("replay")
@@ -57,113 +56,6 @@ fn replay_jsonl(file: &Path) -> Vec<u8> {
 fn native_subscriber(sock: &Path) -> std::thread::JoinHandle<Vec<Value>> {
     let native = unix(sock);
     std::thread::spawn(move || BufReader::new(native).lines().map(|l| json(&l.unwrap())).collect())
-}
-
-/// A running `coastnav run`, its stderr collected.
-struct Daemon {
-    child: Child,
-    stderr: Arc<Mutex<String>>,
-    gpsd: Option<String>,
-}
-
-impl Daemon {
-    fn start(args: &[&str]) -> Daemon {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_coastnav"))
-            .arg("run")
-            .args(args)
-            .env_remove("RUST_LOG")
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start coastnav run");
-        let stderr = Arc::new(Mutex::new(String::new()));
-        let (ready_tx, ready_rx) = mpsc::channel();
-        let pipe = child.stderr.take().unwrap();
-        let log = stderr.clone();
-        std::thread::spawn(move || {
-            for line in BufReader::new(pipe).lines().map_while(Result::ok) {
-                if line.starts_with("coastnav: serving") {
-                    let _ = ready_tx.send(line.clone());
-                }
-                log.lock().unwrap().push_str(&(line + "\n"));
-            }
-        });
-        let ready = ready_rx
-            .recv_timeout(STARTUP)
-            .unwrap_or_else(|_| panic!("daemon not serving: {}", stderr.lock().unwrap()));
-        let gpsd = ready
-            .split(" and gpsd ")
-            .nth(1)
-            .filter(|a| *a != "off")
-            .map(String::from);
-        Daemon { child, stderr, gpsd }
-    }
-
-    fn gpsd(&self) -> &str {
-        self.gpsd.as_deref().expect("gpsd on")
-    }
-
-    /// Wait for the exit; its status and all of stderr.
-    fn wait(mut self) -> (ExitStatus, String) {
-        let status = wait_with_limit(&mut self.child, RUN_LIMIT);
-        // the reader thread ends with the pipe
-        let deadline = Instant::now() + Duration::from_secs(5);
-        while !self.stderr.lock().unwrap().contains("coastnav: stopped") && Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        let text = self.stderr.lock().unwrap().clone();
-        (status, text)
-    }
-
-    fn terminate(self) -> (ExitStatus, String) {
-        let ok = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(ok.success());
-        self.wait()
-    }
-
-    fn rss_kb(&self) -> u64 {
-        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id())).unwrap();
-        let line = status.lines().find(|l| l.starts_with("VmRSS:")).unwrap();
-        line.split_whitespace().nth(1).unwrap().parse().unwrap()
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn wait_with_limit(child: &mut Child, limit: Duration) -> ExitStatus {
-    let deadline = Instant::now() + limit;
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        assert!(Instant::now() < deadline, "process did not exit within {limit:?}");
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-/// Connect, retrying while the listener comes up (bounded).
-fn retry<T>(mut f: impl FnMut() -> std::io::Result<T>) -> T {
-    let deadline = Instant::now() + STARTUP;
-    loop {
-        match f() {
-            Ok(s) => return s,
-            Err(e) if Instant::now() > deadline => panic!("cannot connect: {e}"),
-            Err(_) => std::thread::sleep(Duration::from_millis(20)),
-        }
-    }
-}
-
-fn unix(path: &Path) -> UnixStream {
-    let s = retry(|| UnixStream::connect(path));
-    s.set_read_timeout(Some(RUN_LIMIT)).unwrap();
-    s
 }
 
 fn tcp(addr: &str) -> TcpStream {
@@ -521,13 +413,7 @@ fn rand_bytes(n: usize) -> Vec<u8> {
 
 /// Runs `coastnav run` expected to fail at start: its one-line error.
 fn refused(args: &[&str]) -> String {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_coastnav"))
-        .arg("run")
-        .args(args)
-        .env_remove("RUST_LOG")
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_run(args);
     let status = wait_with_limit(&mut child, Duration::from_secs(20));
     let mut err = String::new();
     child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
@@ -574,6 +460,15 @@ fn configuration_errors_are_one_clear_line() {
     args.extend(["--gpsd", &addr]);
     let e = refused(&args);
     assert!(e.contains(&addr), "{e}");
+
+    // NMEA out to a device that is not there, and a bad spec
+    let mut args = base.to_vec();
+    args.extend(["--gpsd", "off", "--nmea-out", "/dev/coastnav-no-such-tty?baud=4800"]);
+    let e = refused(&args);
+    assert!(e.contains("nmea_out") && e.contains("/dev/coastnav-no-such-tty"), "{e}");
+    let mut args = base.to_vec();
+    args.extend(["--gpsd", "off", "--nmea-out", "pty:"]);
+    assert!(refused(&args).contains("daemon.nmea_out"));
 
     let live = UnixListener::bind(&sock).unwrap();
     let mut args = base.to_vec();
@@ -659,29 +554,11 @@ fn epochs_of(ubx: &[u8]) -> Vec<&[u8]> {
     cuts.windows(2).map(|w| &ubx[w[0]..w[1]]).collect()
 }
 
-fn pty() -> (serialport::TTYPort, serialport::TTYPort, PathBuf) {
-    let (master, slave) = serialport::TTYPort::pair().expect("pty pair");
-    let name = slave.name().expect("slave name");
-    (master, slave, PathBuf::from(name))
-}
-
 /// Point `link` at `target` atomically (a receiver re-plugged under the same name).
 fn relink(link: &Path, target: &Path) {
     let tmp = link.with_extension("new");
     std::os::unix::fs::symlink(target, &tmp).unwrap();
     std::fs::rename(&tmp, link).unwrap();
-}
-
-fn wait_for_log(d: &Daemon, needle: &str, count: usize) {
-    let deadline = Instant::now() + STARTUP;
-    while d.stderr.lock().unwrap().matches(needle).count() < count {
-        assert!(
-            Instant::now() < deadline,
-            "no {needle:?} x{count} in: {}",
-            d.stderr.lock().unwrap()
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// A virtual serial receiver (pty pair behind a symlink) delivering a session an
@@ -944,4 +821,232 @@ fn real_log_at_its_real_rate_through_a_pty() {
     let got = reader.join().unwrap();
     assert_eq!(got.len(), expected.len(), "daemon: {stderr}");
     assert_eq!(got[..], expected[..], "daemon lines differ from coastnav replay's");
+}
+
+/// The next connection on `listener` within the start-up bound.
+fn accept_within(listener: &std::net::TcpListener) -> TcpStream {
+    listener.set_nonblocking(true).unwrap();
+    let deadline = Instant::now() + STARTUP;
+    loop {
+        match listener.accept() {
+            Ok((conn, _)) => {
+                conn.set_nonblocking(false).unwrap();
+                return conn;
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock && Instant::now() < deadline => {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            Err(e) => panic!("no connection from the daemon: {e}"),
+        }
+    }
+}
+
+/// `n` lines from the subscriber, each within the bound.
+fn take_lines(lines: &mpsc::Receiver<String>, n: usize, d: &Daemon) -> Vec<String> {
+    (0..n)
+        .map(|i| {
+            lines
+                .recv_timeout(RUN_LIMIT)
+                .unwrap_or_else(|_| panic!("line {i} of {n} missing: {}", d.log()))
+        })
+        .collect()
+}
+
+/// A receiver shared over TCP (a loopback listener playing str2str or ser2net):
+/// the daemon connects, its lines equal `coastnav replay`'s for the same bytes;
+/// the receiver drops the connection half-way, the daemon reconnects, and the
+/// stream resumes where it stopped with the engine's state kept.
+#[test]
+fn tcp_receiver_dropped_and_reconnected() {
+    let dir = tempfile::tempdir().unwrap();
+    let ubx_path = session(dir.path(), 60.0);
+    let ubx = std::fs::read(&ubx_path).unwrap();
+    let expected = String::from_utf8(replay_jsonl(&ubx_path)).unwrap();
+    let expected: Vec<&str> = expected.lines().collect();
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let sock = dir.path().join("coastnav.sock");
+    // the source starts once the subscriber is in: it sees every epoch
+    let d = Daemon::start(&[
+        "-v",
+        "--source",
+        &format!("tcp:{addr}"),
+        "--socket",
+        sock.to_str().unwrap(),
+        "--gpsd",
+        "off",
+        "--wait-clients",
+        "1",
+    ]);
+    let client = unix(&sock);
+    let (tx, lines) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(client).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let chunks = epochs_of(&ubx);
+    let half = chunks.len() / 2;
+    // the simulator sends no NAV-PVT: each epoch is published at its RAWX
+    let epochs_in = |cs: &[&[u8]]| cs.iter().filter(|c| c.starts_with(&[0xB5, 0x62, 0x02, 0x15])).count();
+
+    let mut conn = accept_within(&listener);
+    for c in &chunks[..half] {
+        conn.write_all(c).unwrap();
+    }
+    let mut got = take_lines(&lines, epochs_in(&chunks[..half]), &d);
+    drop(conn);
+    wait_for_log(&d, "source down", 1);
+    let mut conn = accept_within(&listener);
+    wait_for_log(&d, "source up", 2);
+    for c in &chunks[half..] {
+        conn.write_all(c).unwrap();
+    }
+    got.extend(take_lines(&lines, epochs_in(&chunks[half..]), &d));
+    let (status, stderr) = d.terminate();
+    assert!(status.success(), "{stderr}");
+    assert_eq!(got.len(), expected.len());
+    assert_eq!(got, expected, "daemon lines differ from coastnav replay's");
+}
+
+/// `--nmea-out` to a serial device (a pty slave): the sentences equal, byte for
+/// byte, those a gpsd NMEA watcher gets; every sentence is framed with a valid
+/// checksum and parses with the `nmea` crate; GGA and RMC once per epoch.
+#[test]
+fn nmea_out_to_a_serial_pty_carries_the_watchers_sentences() {
+    let dir = tempfile::tempdir().unwrap();
+    let ubx = session(dir.path(), 30.0);
+    let epochs = String::from_utf8(replay_jsonl(&ubx)).unwrap().lines().count();
+    let (master, _slave, slave_path) = pty();
+    let nmea_out = format!("{}?baud=4800", slave_path.display());
+    let d = nmea_daemon(
+        dir.path(),
+        &ubx,
+        &nmea_out,
+        &["--gpsd", "127.0.0.1:0", "--exit-at-end", "--wait-clients", "1"],
+    );
+    // the plotter: reads until it has seen every epoch's GGA (bounded by the read timeout)
+    let plotter = std::thread::spawn(move || {
+        let mut text = String::new();
+        for line in plotter(master).lines() {
+            let line = line.expect("NMEA from the daemon within the bound");
+            text.push_str(&line);
+            text.push('\n');
+            if text.matches("$GPGGA").count() == epochs && line.starts_with("$GPGBS") {
+                break;
+            }
+        }
+        text
+    });
+    let watcher = tcp(d.gpsd());
+    let mut wr = watcher.try_clone().unwrap();
+    wr.write_all(b"?WATCH={\"enable\":true,\"nmea\":true}\n").unwrap();
+    let watched: String = BufReader::new(watcher)
+        .lines()
+        .map(Result::unwrap)
+        .filter(|l| l.starts_with('$'))
+        .map(|l| l + "\n")
+        .collect();
+    let (status, stderr) = d.wait();
+    assert!(status.success(), "{stderr}");
+    assert_eq!(stopped_count(&stderr, "dropped messages"), 0, "{stderr}");
+    let plotted = plotter.join().unwrap();
+    // the pty's line discipline may turn CR LF into LF LF: compare the sentences
+    let sentences = |t: &str| {
+        t.lines()
+            .map(|l| l.trim_end().to_string())
+            .filter(|l| !l.is_empty())
+            .collect::<Vec<_>>()
+    };
+    let (plotted, watched) = (sentences(&plotted), sentences(&watched));
+    assert_eq!(plotted, watched, "nmea_out differs from the gpsd NMEA watcher");
+    let mut kinds: HashMap<String, usize> = HashMap::new();
+    for s in &plotted {
+        assert!(nmea_checksum_ok(s), "{s}");
+        *kinds.entry(s[3..6].to_string()).or_default() += 1;
+        // the crate reads GBS's error fields as a lat/lon pair (see tests/publish.rs)
+        if !s.starts_with("$GPGBS") {
+            ::nmea::parse_str(s).unwrap_or_else(|e| panic!("{s}: {e:?}"));
+        }
+    }
+    for kind in ["GGA", "RMC", "GST", "GBS"] {
+        assert_eq!(kinds.get(kind), Some(&epochs), "{kind}: {kinds:?}");
+    }
+    for kind in ["GSA", "GSV"] {
+        assert!(kinds.get(kind).is_some_and(|n| *n >= epochs), "{kind}: {kinds:?}");
+    }
+}
+
+/// `coastnav run` replaying `ubx` ten times faster than real time, its NMEA
+/// out to `nmea_out`, with the `extra` flags.
+fn nmea_daemon(dir: &Path, ubx: &Path, nmea_out: &str, extra: &[&str]) -> Daemon {
+    let (src, sock) = (source(ubx, "x10"), dir.join("coastnav.sock"));
+    let mut args = vec![
+        "--source",
+        &src,
+        "--socket",
+        sock.to_str().unwrap(),
+        "--nmea-out",
+        nmea_out,
+    ];
+    args.extend(extra);
+    Daemon::start(&args)
+}
+
+/// A plotter's end of a serial line: reads bounded by the run limit.
+fn plotter(mut port: serialport::TTYPort) -> BufReader<serialport::TTYPort> {
+    serialport::SerialPort::set_timeout(&mut port, RUN_LIMIT).unwrap();
+    BufReader::new(port)
+}
+
+/// The next GGA sentence from a plotter's port, checksum checked.
+fn next_gga(port: &mut BufReader<serialport::TTYPort>) -> String {
+    let mut line = String::new();
+    while !line.starts_with("$GPGGA") {
+        line.clear();
+        port.read_line(&mut line).expect("NMEA within the bound");
+    }
+    assert!(nmea_checksum_ok(line.trim_end()), "{line}");
+    line
+}
+
+/// `--nmea-out pty:PATH`: the daemon makes a pty, links it from PATH for a
+/// plotter to open, and removes the link at exit.
+#[test]
+fn nmea_out_pty_is_linked_for_a_plotter() {
+    let dir = tempfile::tempdir().unwrap();
+    let ubx = session(dir.path(), 600.0);
+    let link = dir.path().join("nmea");
+    let d = nmea_daemon(dir.path(), &ubx, &format!("pty:{}", link.display()), &["--gpsd", "off"]);
+    assert!(std::fs::read_link(&link).unwrap().starts_with("/dev/pts"));
+    let port = serialport::new(link.to_string_lossy(), 4800)
+        .open_native()
+        .unwrap_or_else(|e| panic!("{}: {e}", link.display()));
+    next_gga(&mut plotter(port));
+    let (status, stderr) = d.terminate();
+    assert!(status.success(), "{stderr}");
+    assert!(std::fs::symlink_metadata(&link).is_err(), "link left behind");
+}
+
+/// A plotter's serial adapter unplugged (the pty behind a symlink goes away):
+/// the daemon logs it, keeps trying, and writes to the adapter plugged back.
+#[test]
+fn nmea_out_device_unplugged_and_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let ubx = session(dir.path(), 600.0);
+    let link = dir.path().join("ttyPLOTTER");
+    let (master, slave, slave_path) = pty();
+    std::os::unix::fs::symlink(&slave_path, &link).unwrap();
+    let d = nmea_daemon(dir.path(), &ubx, link.to_str().unwrap(), &["-v", "--gpsd", "off"]);
+    next_gga(&mut plotter(master));
+    drop(slave);
+    wait_for_log(&d, "write failed; reopening", 1);
+    let (master, _slave, slave_path) = pty();
+    relink(&link, &slave_path);
+    wait_for_log(&d, "reopened", 1);
+    next_gga(&mut plotter(master));
+    let (status, stderr) = d.terminate();
+    assert!(status.success(), "{stderr}");
 }
