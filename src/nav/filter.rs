@@ -431,11 +431,12 @@ impl ClockFilter {
 /// The total clock (b_s + b_d) and drift (d_s + d_d) of a state, with the prediction.
 fn clock_state_of(x: &State, p: &Cov, pred: &Prediction) -> ClockState {
     let (pb, pv) = pred.clock_m();
-    let drift_var = p[(DS, DS)] + p[(DD, DD)] + 2.0 * p[(DS, DD)];
+    let (bias_m, bias_var) = combination(x, p, &[BS, BD]);
+    let (drift_mps, drift_var) = combination(x, p, &[DS, DD]);
     ClockState {
-        bias_m: x[BS] + x[BD],
-        bias_sigma_m: (p[(BS, BS)] + p[(BD, BD)] + 2.0 * p[(BS, BD)]).max(0.0).sqrt(),
-        drift_mps: x[DS] + x[DD],
+        bias_m,
+        bias_sigma_m: bias_var.max(0.0).sqrt(),
+        drift_mps,
         drift_sigma_mps: drift_var.max(0.0).sqrt(),
         predicted_bias_m: pb,
         predicted_sigma_m: pv.max(0.0).sqrt(),
@@ -479,7 +480,7 @@ fn deflated_update(p: &Matrix4<f64>, r_m2: f64) -> Matrix4<f64> {
 /// The clock variance of the epoch's satellites alone (snapshot weights), m^2:
 /// the scale of the common mode their errors can have. None with fewer than four.
 fn snapshot_clock_var_m2(fix: &WlsFix) -> Option<f64> {
-    let n: nalgebra::Matrix4<f64> = fix
+    let n: Matrix4<f64> = fix
         .rows
         .iter()
         .map(|r| {
