@@ -41,6 +41,25 @@ fn source(ubx: &Path, pace: &str) -> String {
     format!("replay:{}?pace={pace}", ubx.display())
 }
 
+/// The daemon replaying `ubx` at `pace` onto `sock` (gpsd at `gpsd`, or "off"),
+/// waiting for `clients` subscribers and exiting at the end; `extra` flags first.
+fn replay_daemon(ubx: &Path, pace: &str, sock: &Path, gpsd: &str, clients: usize, extra: &[&str]) -> Daemon {
+    let (src, clients) = (source(ubx, pace), clients.to_string());
+    let mut args = extra.to_vec();
+    args.extend([
+        "--source",
+        &src,
+        "--socket",
+        sock.to_str().unwrap(),
+        "--gpsd",
+        gpsd,
+        "--exit-at-end",
+        "--wait-clients",
+        &clients,
+    ]);
+    Daemon::start(&args)
+}
+
 /// What `coastnav replay FILE --out` writes (the reference the daemon must equal).
 fn replay_jsonl(file: &Path) -> Vec<u8> {
     let out = file.with_extension("expected.jsonl");
@@ -98,17 +117,7 @@ fn unix_subscriber_gets_exactly_the_replay_lines() {
     let ubx = session(dir.path(), 300.0);
     let expected = replay_jsonl(&ubx);
     let sock = dir.path().join("coastnav.sock");
-    let d = Daemon::start(&[
-        "--source",
-        &source(&ubx, "max"),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
-        "off",
-        "--exit-at-end",
-        "--wait-clients",
-        "1",
-    ]);
+    let d = replay_daemon(&ubx, "max", &sock, "off", 1, &[]);
     let mut got = Vec::new();
     unix(&sock).read_to_end(&mut got).unwrap();
     let (status, stderr) = d.wait();
@@ -127,17 +136,7 @@ fn gpsd_protocol_requests_and_reports() {
     let dir = tempfile::tempdir().unwrap();
     let ubx = session(dir.path(), 30.0);
     let sock = dir.path().join("coastnav.sock");
-    let d = Daemon::start(&[
-        "--source",
-        &source(&ubx, "x20"),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
-        "127.0.0.1:0",
-        "--exit-at-end",
-        "--wait-clients",
-        "3",
-    ]);
+    let d = replay_daemon(&ubx, "x20", &sock, "127.0.0.1:0", 3, &[]);
     let native = native_subscriber(&sock);
 
     // A: requests, then JSON + NMEA
@@ -244,19 +243,14 @@ fn fan_out_to_120_clients_while_one_stalls() {
     let sock = dir.path().join("coastnav.sock");
     let config = dir.path().join("coastnav.toml");
     std::fs::write(&config, "[daemon]\nqueue_depth = 4\n").unwrap();
-    let d = Daemon::start(&[
-        "--config",
-        config.to_str().unwrap(),
-        "--source",
-        &source(&ubx, "x10"),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
+    let d = replay_daemon(
+        &ubx,
+        "x10",
+        &sock,
         "127.0.0.1:0",
-        "--exit-at-end",
-        "--wait-clients",
-        &(UNIX_CLIENTS + GPSD_CLIENTS + 1).to_string(),
-    ]);
+        UNIX_CLIENTS + GPSD_CLIENTS + 1,
+        &["--config", config.to_str().unwrap()],
+    );
     // connects and never reads: the engine and the others must not notice
     let stalled = unix(&sock);
     let mut clients = Vec::new();
@@ -491,17 +485,7 @@ fn watch_prints_one_line_per_epoch_from_either_socket() {
     let dir = tempfile::tempdir().unwrap();
     let ubx = session(dir.path(), 20.0);
     let sock = dir.path().join("coastnav.sock");
-    let d = Daemon::start(&[
-        "--source",
-        &source(&ubx, "max"),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
-        "127.0.0.1:0",
-        "--exit-at-end",
-        "--wait-clients",
-        "2",
-    ]);
+    let d = replay_daemon(&ubx, "max", &sock, "127.0.0.1:0", 2, &[]);
     let watch = |how: &str, target: &str| {
         Command::new(env!("CARGO_BIN_EXE_coastnav"))
             .args(["watch", how, target])
@@ -691,17 +675,7 @@ fn real_gpsd_clients() {
     let dir = tempfile::tempdir().unwrap();
     let ubx = session(dir.path(), 40.0);
     let sock = dir.path().join("coastnav.sock");
-    let d = Daemon::start(&[
-        "--source",
-        &source(&ubx, "x10"),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
-        "127.0.0.1:0",
-        "--exit-at-end",
-        "--wait-clients",
-        "3",
-    ]);
+    let d = replay_daemon(&ubx, "x10", &sock, "127.0.0.1:0", 3, &[]);
     let native = native_subscriber(&sock);
     let addr = d.gpsd().to_string();
     let pipe = |flag: &str| {

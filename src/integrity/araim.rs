@@ -694,31 +694,19 @@ mod tests {
     fn fewer_satellites_larger_levels() {
         let cfg = AraimConfig::default();
         let all = mhss(&rows(10, None), &cfg).unwrap();
-        let without = |drop: usize| {
-            let mut fewer = rows(10, None);
-            fewer.remove(drop);
-            mhss(&fewer, &cfg).unwrap()
+        // each level grows by more than 5 cm without any of these satellites
+        let grows = |drops: &[usize], level: fn(&Mhss) -> f64| {
+            for &drop in drops {
+                let mut fewer = rows(10, None);
+                fewer.remove(drop);
+                let less = level(&mhss(&fewer, &cfg).unwrap());
+                assert!(less > level(&all) + 0.05, "without {drop}: {less} vs {}", level(&all));
+            }
         };
-        for drop in 0..10 {
-            let less = without(drop);
-            assert!(
-                less.vpl_m > all.vpl_m + 0.05,
-                "without {drop}: {} vs {}",
-                less.vpl_m,
-                all.vpl_m
-            );
-        }
+        grows(&[0, 1, 2, 3, 4, 5, 6, 7, 8, 9], |m| m.vpl_m);
         // horizontally the low satellites matter; without the one at 80 deg the HPL may even
         // shrink a little (one mode fewer, a smaller K_fa)
-        for drop in [3, 6, 8] {
-            let less = without(drop);
-            assert!(
-                less.hpl_m > all.hpl_m + 0.05,
-                "without {drop}: {} vs {}",
-                less.hpl_m,
-                all.hpl_m
-            );
-        }
+        grows(&[3, 6, 8], |m| m.hpl_m);
     }
 
     #[test]
