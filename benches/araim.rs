@@ -1,7 +1,7 @@
 //! ARAIM MHSS on one epoch: ten GPS satellites and the clock-prior row, single faults
 //! (the default ADD parameters). `cargo bench --bench araim`.
 
-use coastnav::integrity::araim::{mhss, AraimConfig, AraimRow, RowKind};
+use coastnav_core::integrity::araim::{mhss, AraimConfig, AraimRow, RowKind};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nalgebra::Vector4;
 

@@ -13,8 +13,8 @@ use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use coastnav::sim::generate::simulate;
-use coastnav::sim::scenario::Scenario;
+use coastnav_sim::generate::simulate;
+use coastnav_sim::scenario::Scenario;
 
 #[path = "../tests/common/daemon.rs"]
 mod harness;

@@ -3,13 +3,13 @@
 
 use std::path::{Path, PathBuf};
 
-use coastnav::engine::Engine;
-use coastnav::gnss::ephemeris::NavStore;
-use coastnav::ingest::rinex::nav::read_nav;
-use coastnav::ingest::rinex::obs::ObsReader;
-use coastnav::nav::filter::FilterConfig;
-use coastnav::nav::wls::SolverConfig;
-use coastnav::replay::{Replay, ReplayOptions};
+use coastnav_core::config::SolverConfig;
+use coastnav_core::engine::Engine;
+use coastnav_core::gnss::ephemeris::NavStore;
+use coastnav_core::ingest::rinex::nav::read_nav;
+use coastnav_core::ingest::rinex::obs::ObsReader;
+use coastnav_core::nav::filter::FilterConfig;
+use coastnav_core::replay::{Replay, ReplayOptions};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 
 fn data(rel: &str) -> PathBuf {
@@ -61,9 +61,9 @@ fn zimm_replay(c: &mut Criterion) {
         .rev()
         .find_map(|o| probe.step(o, &store).fix.ok())
         .unwrap();
-    let osc = coastnav::nav::oscillator::Oscillator::preset("csac").unwrap();
-    let model = coastnav::nav::clock::ClockModel::from_oscillator(&osc);
-    let mut f = coastnav::nav::filter::ClockFilter::new(model, FilterConfig::default());
+    let osc = coastnav_core::nav::oscillator::Oscillator::preset("csac").unwrap();
+    let model = coastnav_core::nav::clock::ClockModel::from_oscillator(&osc);
+    let mut f = coastnav_core::nav::filter::ClockFilter::new(model, FilterConfig::default());
     let t0 = epochs[2000].time;
     f.init(&fix, t0);
     let mut k = 0u32;

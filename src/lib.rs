@@ -1,19 +1,10 @@
-//! coastnav: GPS L1 C/A positioning with a clock-aided filter and RAIM.
-//!
-//! The numeric core (`gnss`, `nav`, `engine`) is pure and synchronous; sources
-//! (`ingest`) turn bytes into [`obs::IngestEvent`]s, and `publish` renders solutions.
+//! The `coastnav` program: the command line, the configuration file composed
+//! of each crate's sections, and the offline tools (`report`, `calibrate`,
+//! `availability`). The numeric core is `coastnav-core`, the simulator
+//! `coastnav-sim`, the daemon `coastnav-daemon`.
 
+pub mod availability;
+pub mod calibrate;
 pub mod cli;
 pub mod config;
-pub mod daemon;
-pub mod engine;
-pub mod gnss;
-pub mod ingest;
-pub mod integrity;
-pub mod nav;
-pub mod obs;
-pub mod publish;
-pub mod replay;
 pub mod report;
-pub mod session;
-pub mod sim;

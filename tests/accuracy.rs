@@ -5,8 +5,8 @@ mod common;
 
 use std::path::PathBuf;
 
-use coastnav::gnss::geodesy::{EnuFrame, Lla};
-use coastnav::replay::{Replay, ReplayOptions};
+use coastnav_core::gnss::geodesy::{EnuFrame, Lla};
+use coastnav_core::replay::{Replay, ReplayOptions};
 use nalgebra::Vector3;
 
 use common::{data, hv_errors, quantile};

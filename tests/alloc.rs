@@ -6,12 +6,12 @@ mod common;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use coastnav::engine::Engine;
-use coastnav::gnss::ephemeris::NavStore;
-use coastnav::ingest::rinex::nav::read_nav;
-use coastnav::ingest::rinex::obs::ObsReader;
-use coastnav::nav::filter::FilterConfig;
-use coastnav::nav::wls::SolverConfig;
+use coastnav_core::config::SolverConfig;
+use coastnav_core::engine::Engine;
+use coastnav_core::gnss::ephemeris::NavStore;
+use coastnav_core::ingest::rinex::nav::read_nav;
+use coastnav_core::ingest::rinex::obs::ObsReader;
+use coastnav_core::nav::filter::FilterConfig;
 
 struct Counting;
 
@@ -39,7 +39,7 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 /// The ZIMM day's epochs and its broadcast ephemerides.
-fn zimm() -> (Vec<coastnav::obs::EpochObs>, NavStore) {
+fn zimm() -> (Vec<coastnav_core::obs::EpochObs>, NavStore) {
     let epochs = ObsReader::open(&common::data("goGPS_MATLAB/zimm0010.21o"))
         .unwrap()
         .map(Result::unwrap)
@@ -89,8 +89,8 @@ fn engine_step_does_not_allocate() {
 /// go into a vector the caller reuses.
 #[test]
 fn session_push_into_does_not_allocate() {
-    use coastnav::obs::IngestEvent;
-    use coastnav::session::Session;
+    use coastnav_core::obs::IngestEvent;
+    use coastnav_core::session::Session;
 
     let (epochs, store) = zimm();
     let mut session = Session::new(Engine::default(), store);

@@ -2,12 +2,12 @@
 //! availability and lowers the levels, with the live path's measurement model
 //! and MHSS; the command writes its table, map and CSV.
 
+use coastnav::availability::{area_mean, run, Study};
 use coastnav::config::Config;
-use coastnav::gnss::time::GpsTime;
-use coastnav::integrity::availability::{area_mean, run, Study};
-use coastnav::nav::clock::ClockModel;
-use coastnav::nav::oscillator::Oscillator;
-use coastnav::sim::constellation::gps24;
+use coastnav_core::gnss::time::GpsTime;
+use coastnav_core::nav::clock::ClockModel;
+use coastnav_core::nav::oscillator::Oscillator;
+use coastnav_sim::constellation::gps24;
 
 /// ARAIM-like sigmas (URA 0.75 m, no ionospheric residual: a dual-frequency user)
 /// so that LPV-200 is within reach and the clock's effect shows.
@@ -37,7 +37,7 @@ fn clock_aiding_raises_availability() {
     assert_eq!(points.len(), 7 * 12);
     let snap = area_mean(&points, |p| p.snapshot.fraction());
     let aided = area_mean(&points, |p| p.aided.fraction());
-    let vpl = |f: &dyn Fn(&coastnav::integrity::availability::Point) -> (f64, usize)| {
+    let vpl = |f: &dyn Fn(&coastnav::availability::Point) -> (f64, usize)| {
         let (sum, n) = points.iter().map(f).fold((0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
         sum / n as f64
     };

@@ -14,11 +14,11 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use coastnav::gnss::constants::C_MPS;
-use coastnav::nav::allan::adev_at_taus;
-use coastnav::nav::calibrate::{solver_config, CalibrateOptions, Calibration, ClockSample, Coefficient};
-use coastnav::nav::oscillator::Oscillator;
-use coastnav::replay::{Replay, ReplayOptions};
+use coastnav::calibrate::{solver_config, CalibrateOptions, Calibration, ClockSample, Coefficient};
+use coastnav_core::gnss::constants::C_MPS;
+use coastnav_core::nav::allan::adev_at_taus;
+use coastnav_core::nav::oscillator::Oscillator;
+use coastnav_core::replay::{Replay, ReplayOptions};
 use serde_json::Value;
 
 use common::data;
@@ -37,7 +37,7 @@ fn shipped(name: &str) -> PathBuf {
 fn clock_of(file: &Path, navs: &[PathBuf]) -> Vec<(f64, f64)> {
     let opts = ReplayOptions {
         solver: solver_config(),
-        filter: coastnav::nav::filter::FilterConfig {
+        filter: coastnav_core::nav::filter::FilterConfig {
             oscillator: "none".into(),
             ..Default::default()
         },

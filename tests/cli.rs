@@ -8,7 +8,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use coastnav::gnss::geodesy::{EnuFrame, Lla};
+use coastnav_core::gnss::geodesy::{EnuFrame, Lla};
 use nalgebra::Vector3;
 use serde_json::Value;
 

@@ -6,19 +6,19 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use coastnav::engine::{Engine, Mode};
-use coastnav::gnss::constants::C_MPS;
-use coastnav::gnss::ephemeris::NavStore;
-use coastnav::gnss::geodesy::EnuFrame;
-use coastnav::ingest::source::UbxFile;
-use coastnav::nav::filter::{FilterConfig, PositionModel};
-use coastnav::nav::oscillator::Oscillator;
-use coastnav::nav::wls::SolverConfig;
-use coastnav::obs::IngestEvent;
-use coastnav::replay::{Replay, ReplayOptions};
-use coastnav::session::{Session, Solution};
-use coastnav::sim::generate::{simulate, SimOutput};
-use coastnav::sim::scenario::Scenario;
+use coastnav_core::config::SolverConfig;
+use coastnav_core::engine::{Engine, Mode};
+use coastnav_core::gnss::constants::C_MPS;
+use coastnav_core::gnss::ephemeris::NavStore;
+use coastnav_core::gnss::geodesy::EnuFrame;
+use coastnav_core::ingest::source::UbxFile;
+use coastnav_core::nav::filter::{FilterConfig, PositionModel};
+use coastnav_core::nav::oscillator::Oscillator;
+use coastnav_core::obs::IngestEvent;
+use coastnav_core::replay::{Replay, ReplayOptions};
+use coastnav_core::session::{Session, Solution};
+use coastnav_sim::generate::{simulate, SimOutput};
+use coastnav_sim::scenario::Scenario;
 use nalgebra::Vector3;
 
 fn replay_dir() -> PathBuf {

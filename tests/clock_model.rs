@@ -25,9 +25,9 @@
 
 use std::f64::consts::PI;
 
-use coastnav::nav::clock::ClockModel;
-use coastnav::nav::oscillator::Oscillator;
-use coastnav::sim::clock::ClockSim;
+use coastnav_core::nav::clock::ClockModel;
+use coastnav_core::nav::oscillator::Oscillator;
+use coastnav_sim::clock::ClockSim;
 
 const C: f64 = 299_792_458.0;
 const TAU0: f64 = 1.0;

@@ -1,9 +1,9 @@
 //! The simulated receiver clock has the Allan deviation of its oscillator
 //! model, and is deterministic.
 
-use coastnav::nav::allan::overlapping_adev_point;
-use coastnav::nav::oscillator::Oscillator;
-use coastnav::sim::clock::ClockSim;
+use coastnav_core::nav::allan::overlapping_adev_point;
+use coastnav_core::nav::oscillator::Oscillator;
+use coastnav_sim::clock::ClockSim;
 
 const TAU0: f64 = 1.0;
 /// Samples per run and independent runs pooled per oscillator: the flicker

@@ -15,8 +15,8 @@ use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use coastnav::sim::generate::simulate;
-use coastnav::sim::scenario::Scenario;
+use coastnav_sim::generate::simulate;
+use coastnav_sim::scenario::Scenario;
 use serde_json::Value;
 
 #[path = "common/daemon.rs"]

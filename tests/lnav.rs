@@ -5,10 +5,10 @@
 
 mod common;
 
-use coastnav::gnss::constants::GPS_PI;
-use coastnav::gnss::ephemeris::GpsEphemeris;
-use coastnav::gnss::lnav::{LnavDecoder, LnavError, LnavOutput, LnavStats, WordPolarity};
-use coastnav::ingest::rinex::nav::{read_nav, NavData};
+use coastnav_core::gnss::constants::GPS_PI;
+use coastnav_core::gnss::ephemeris::GpsEphemeris;
+use coastnav_core::gnss::lnav::{LnavDecoder, LnavError, LnavOutput, LnavStats, WordPolarity};
+use coastnav_core::ingest::rinex::nav::{read_nav, NavData};
 
 const COLDSTART_UBX: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.ubx";
 const COLDSTART_NAV: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.nav";

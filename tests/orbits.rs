@@ -7,10 +7,10 @@ mod common;
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use coastnav::gnss::constants::C_MPS;
-use coastnav::gnss::ephemeris::NavStore;
-use coastnav::gnss::time::GpsTime;
-use coastnav::ingest::rinex::nav::read_nav;
+use coastnav_core::gnss::constants::C_MPS;
+use coastnav_core::gnss::ephemeris::NavStore;
+use coastnav_core::gnss::time::GpsTime;
+use coastnav_core::ingest::rinex::nav::read_nav;
 use nalgebra::Vector3;
 
 const SP3: &str = "nav-solutions_data/GRG0MGXFIN_20201770000_01D_15M_ORB.SP3";

@@ -7,18 +7,19 @@ mod common;
 use std::path::Path;
 use std::sync::OnceLock;
 
-use coastnav::engine::{EpochOutcome, SatReport};
-use coastnav::gnss::geodesy::Lla;
-use coastnav::gnss::time::GpsTime;
-use coastnav::ingest::source::UbxFile;
-use coastnav::integrity::raim::{Integrity, Protection, Raim, Suspect};
-use coastnav::nav::measurement::Unused;
-use coastnav::nav::wls::{Dop, NoFix, SolverConfig};
-use coastnav::publish::accuracy::{ErrorEllipse, NORMAL_95};
-use coastnav::publish::gpsd::{self, Request, RequestError, Watch, WatchUpdate};
-use coastnav::publish::nmea::{self, NmeaSet};
-use coastnav::session::{Session, Solution};
-use coastnav::sim::gunzip;
+use coastnav_core::config::SolverConfig;
+use coastnav_core::engine::{EpochOutcome, SatReport};
+use coastnav_core::gnss::geodesy::Lla;
+use coastnav_core::gnss::time::GpsTime;
+use coastnav_core::ingest::gzip::gunzip;
+use coastnav_core::ingest::source::UbxFile;
+use coastnav_core::integrity::raim::{Integrity, Protection, Raim, Suspect};
+use coastnav_core::nav::measurement::Unused;
+use coastnav_core::nav::wls::{Dop, NoFix};
+use coastnav_core::session::{Session, Solution};
+use coastnav_daemon::render::accuracy::{ErrorEllipse, NORMAL_95};
+use coastnav_daemon::render::gpsd::{self, Request, RequestError, Watch, WatchUpdate};
+use coastnav_daemon::render::nmea::{self, NmeaSet};
 use nalgebra::Matrix3;
 use serde_json::Value;
 
@@ -31,8 +32,8 @@ fn run(name: &str, solver: SolverConfig, n: usize) -> Vec<Solution> {
     let path = dir.path().join("s.ubx");
     std::fs::write(&path, gunzip(&std::fs::read(gz).unwrap()).unwrap()).unwrap();
     let mut session = Session::new(
-        coastnav::engine::Engine::new(solver),
-        coastnav::gnss::ephemeris::NavStore::new(),
+        coastnav_core::engine::Engine::new(solver),
+        coastnav_core::gnss::ephemeris::NavStore::new(),
     );
     let mut out = Vec::new();
     for ev in UbxFile::open(&path).unwrap() {

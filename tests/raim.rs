@@ -7,18 +7,18 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use coastnav::engine::{Engine, EpochOutcome};
-use coastnav::gnss::ephemeris::NavStore;
-use coastnav::gnss::geodesy::EnuFrame;
-use coastnav::ingest::source::UbxFile;
-use coastnav::integrity::raim::{Integrity, Protection, Suspect};
-use coastnav::nav::filter::FilterConfig;
-use coastnav::nav::wls::SolverConfig;
-use coastnav::replay::{Replay, ReplayOptions};
-use coastnav::session::{Session, Solution};
-use coastnav::sim::generate::simulate;
-use coastnav::sim::gunzip;
-use coastnav::sim::truth::Truth;
+use coastnav_core::config::SolverConfig;
+use coastnav_core::engine::{Engine, EpochOutcome};
+use coastnav_core::gnss::ephemeris::NavStore;
+use coastnav_core::gnss::geodesy::EnuFrame;
+use coastnav_core::ingest::gzip::gunzip;
+use coastnav_core::ingest::source::UbxFile;
+use coastnav_core::integrity::raim::{Integrity, Protection, Suspect};
+use coastnav_core::nav::filter::FilterConfig;
+use coastnav_core::replay::{Replay, ReplayOptions};
+use coastnav_core::session::{Session, Solution};
+use coastnav_sim::generate::simulate;
+use coastnav_sim::truth::Truth;
 use nalgebra::Vector3;
 
 fn replay_dir() -> PathBuf {
@@ -322,7 +322,7 @@ fn clock_aided_raim_tests_four_satellites() {
 /// non-centrality predicts, lambda = b^2 [W (I - G S)]_ii, P_D = P(chi2_1(lambda) > T).
 #[test]
 fn clock_aided_detects_a_fault_with_four_satellites() {
-    use coastnav::integrity::stats::{chi2_inv_upper, normal_q};
+    use coastnav_core::integrity::stats::{chi2_inv_upper, normal_q};
     let base = common::whiten(&std::fs::read_to_string(replay_dir().join("weak-geometry-4sat.toml")).unwrap());
     let sim = |text: &str| simulate(&toml::from_str(text).unwrap(), &replay_dir()).unwrap();
     let run = |text: &str, osc: &str| run_ubx(&sim(text).ubx, detector(1e-5), &filter(osc, 0.0));
@@ -333,10 +333,11 @@ fn clock_aided_detects_a_fault_with_four_satellites() {
         let (Ok(f), Some(c)) = (&s.outcome.fix, &s.outcome.clock) else {
             continue;
         };
-        if f.rows.len() != 4 || s.outcome.mode != coastnav::engine::Mode::ClockAided {
+        if f.rows.len() != 4 || s.outcome.mode != coastnav_core::engine::Mode::ClockAided {
             continue;
         }
-        let design = |r: &coastnav::nav::measurement::Row| nalgebra::Vector4::new(-r.los.x, -r.los.y, -r.los.z, 1.0);
+        let design =
+            |r: &coastnav_core::nav::measurement::Row| nalgebra::Vector4::new(-r.los.x, -r.los.y, -r.los.z, 1.0);
         let clock_var = c.state.predicted_sigma_m.powi(2);
         let mut n = nalgebra::Matrix4::zeros();
         n[(3, 3)] = 1.0 / clock_var;

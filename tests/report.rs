@@ -4,10 +4,10 @@
 
 use std::path::{Path, PathBuf};
 
-use coastnav::gnss::geodesy::EnuFrame;
 use coastnav::report::stanford::Region;
 use coastnav::report::{self, Reference, ReportError, ReportOptions, Summary};
-use coastnav::sim::truth::{Truth, TruthEpoch};
+use coastnav_core::gnss::geodesy::EnuFrame;
+use coastnav_sim::truth::{Truth, TruthEpoch};
 use nalgebra::Vector3;
 use serde_json::{json, Value};
 
@@ -222,7 +222,11 @@ fn truth_per_epoch_matched_by_time() {
         epochs: vec![truth_epoch(0.0, [0.0, 0.0, 0.0]), truth_epoch(1.0, [100.0, 0.0, 0.0])],
     };
     let truth_path = dir.path().join("moving.truth.json.gz");
-    std::fs::write(&truth_path, coastnav::sim::gzip(truth.to_json().as_bytes())).unwrap();
+    std::fs::write(
+        &truth_path,
+        coastnav_core::ingest::gzip::gzip(truth.to_json().as_bytes()),
+    )
+    .unwrap();
     // the receiver 3 m up at t 0, then at the truth's second point 4 m north; t 2 has no truth
     let lines = [
         line(0.0, Some([0.0, 0.0, 3.0]), raim(20.0, 10.0, false)),
@@ -258,7 +262,8 @@ fn shipped_static_tcxo_against_truth() {
     let text = String::from_utf8_lossy(&o.stdout);
 
     let truth: Truth =
-        serde_json::from_slice(&coastnav::sim::gunzip(&std::fs::read(&truth_path).unwrap()).unwrap()).unwrap();
+        serde_json::from_slice(&coastnav_core::ingest::gzip::gunzip(&std::fs::read(&truth_path).unwrap()).unwrap())
+            .unwrap();
     let epochs_line = format!(
         "epochs {}, fixes {}, fixes without reference 0",
         truth.epochs.len(),

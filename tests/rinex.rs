@@ -7,11 +7,11 @@ use std::io::{BufRead, Cursor, Read};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use coastnav::gnss::time::GpsTime;
-use coastnav::ingest::rinex::nav::{parse_nav, read_nav};
-use coastnav::ingest::rinex::obs::ObsReader;
-use coastnav::ingest::rinex::{decode_text, open_text, RinexError};
-use coastnav::obs::EpochObs;
+use coastnav_core::gnss::time::GpsTime;
+use coastnav_core::ingest::rinex::nav::{parse_nav, read_nav};
+use coastnav_core::ingest::rinex::obs::ObsReader;
+use coastnav_core::ingest::rinex::{decode_text, open_text, RinexError};
+use coastnav_core::obs::EpochObs;
 use proptest::prelude::*;
 
 /// A data file under `../shared/data`; fails loudly (never skips) when it is missing.

@@ -4,9 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
-use coastnav::sim::generate::simulate;
-use coastnav::sim::scenario::Scenario;
-use coastnav::sim::{gunzip, gzip};
+use coastnav_core::ingest::gzip::{gunzip, gzip};
+use coastnav_sim::generate::simulate;
+use coastnav_sim::scenario::Scenario;
 
 const SESSIONS: [&str; 7] = [
     "static-tcxo",

@@ -5,14 +5,14 @@
 
 use std::path::Path;
 
-use coastnav::gnss::constants::C_MPS;
-use coastnav::gnss::geodesy::EnuFrame;
-use coastnav::ingest::ubx::UbxDecoder;
-use coastnav::obs::IngestEvent;
-use coastnav::replay::{Replay, ReplayOptions};
-use coastnav::sim::generate::{simulate, SimOutput};
-use coastnav::sim::scenario::Scenario;
-use coastnav::sim::truth::Truth;
+use coastnav_core::gnss::constants::C_MPS;
+use coastnav_core::gnss::geodesy::EnuFrame;
+use coastnav_core::ingest::ubx::UbxDecoder;
+use coastnav_core::obs::IngestEvent;
+use coastnav_core::replay::{Replay, ReplayOptions};
+use coastnav_sim::generate::{simulate, SimOutput};
+use coastnav_sim::scenario::Scenario;
+use coastnav_sim::truth::Truth;
 use nalgebra::{Matrix4, Vector3, Vector4};
 
 fn scenario(text: &str) -> Scenario {
@@ -126,14 +126,15 @@ fn true_range_is_the_geometric_distance() {
     let rho = e.sats[0].range_m;
     let tau = rho / C_MPS;
     let p = eph.position_ecef_m(&e.t_true.add_s(-tau));
-    let (s, c) = (coastnav::gnss::constants::OMEGA_E_RADPS * tau).sin_cos();
+    let (s, c) = (coastnav_core::gnss::constants::OMEGA_E_RADPS * tau).sin_cos();
     let rot = Vector3::new(c * p.x + s * p.y, -s * p.x + c * p.y, p.z);
     assert!(((rot - e.rx_ecef_m).norm() - rho).abs() < 1e-3);
 }
 
 fn truth_of(name: &str) -> Truth {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("replay");
-    let bytes = coastnav::sim::gunzip(&std::fs::read(dir.join(format!("{name}.truth.json.gz"))).unwrap()).unwrap();
+    let bytes = coastnav_core::ingest::gzip::gunzip(&std::fs::read(dir.join(format!("{name}.truth.json.gz"))).unwrap())
+        .unwrap();
     serde_json::from_slice(&bytes).unwrap()
 }
 
@@ -225,7 +226,7 @@ to_s = 210.0
     let first = out.epochs.first().unwrap().rx_ecef_m;
     let last = out.epochs.last().unwrap().rx_ecef_m;
     // 211 m to the waypoint at 1 m/s: there after 211 s, then stays
-    let leg = coastnav::gnss::geodesy::Lla::from_deg(46.8790, 7.4653, 956.0).to_ecef() - first;
+    let leg = coastnav_core::gnss::geodesy::Lla::from_deg(46.8790, 7.4653, 956.0).to_ecef() - first;
     assert!((last - first - leg).norm() < 1e-6);
     assert!(((out.epochs[100].rx_ecef_m - first).norm() - 100.0).abs() < 0.01);
     // the frequency step bends the clock: 1e-7 s/s over 200 s = 20 us more than before

@@ -6,11 +6,12 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use coastnav::daemon::record::{RecordConfig, RecordError, Recorder};
-use coastnav::daemon::serial::{run_serial_with, SerialStream};
-use coastnav::daemon::source::SourceEvent;
-use coastnav::daemon::tcp::{run_tcp_with, Supervision};
-use coastnav::daemon::ubx_setup::{self, frame, Generation, SetupError, SetupMode};
+use coastnav_core::ubx::{frame, ACK_ACK, ACK_NAK, NAV_PVT};
+use coastnav_daemon::record::{RecordConfig, RecordError, Recorder};
+use coastnav_daemon::source::serial::{run_serial_with, SerialStream};
+use coastnav_daemon::source::tcp::{run_tcp_with, Supervision};
+use coastnav_daemon::source::ubx_setup::{self, Generation, SetupError, SetupMode};
+use coastnav_daemon::source::SourceEvent;
 use rand::{Rng, RngCore, SeedableRng};
 use serialport::{SerialPort, TTYPort};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -286,7 +287,7 @@ fn setup_messages_are_byte_exact() {
         }
     }
     assert_eq!(
-        frame(0x05, 0x01, &[0x06, 0x8a]),
+        frame(ACK_ACK, &[0x06, 0x8a]),
         [0xb5, 0x62, 0x05, 0x01, 0x02, 0x00, 0x06, 0x8a, 0x98, 0xc1]
     );
 }
@@ -301,7 +302,7 @@ enum Answer {
 /// Some of what a receiver outputs unasked: NMEA and a NAV-PVT.
 fn chatter() -> Vec<u8> {
     let mut out = b"$GNGGA,,,,,,0,00,99.99,,,,,,*56\r\n".to_vec();
-    out.extend(frame(0x01, 0x07, &[0u8; 92]));
+    out.extend(frame(NAV_PVT, &[0u8; 92]));
     out
 }
 
@@ -323,8 +324,8 @@ async fn fake_receiver(master: TTYPort, answer: impl Fn(&[u8]) -> Answer, frames
             let msg: Vec<u8> = inbox.drain(..len).collect();
             let mut reply = chatter();
             match answer(&msg) {
-                Answer::Ack => reply.extend(frame(0x05, 0x01, &msg[2..4])),
-                Answer::Nak => reply.extend(frame(0x05, 0x00, &msg[2..4])),
+                Answer::Ack => reply.extend(frame(ACK_ACK, &msg[2..4])),
+                Answer::Nak => reply.extend(frame(ACK_NAK, &msg[2..4])),
             }
             port.write_all(&reply).await.unwrap();
             written.extend(reply);

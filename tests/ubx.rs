@@ -3,11 +3,11 @@
 
 mod common;
 
-use coastnav::gnss::ephemeris::NavStore;
-use coastnav::ingest::source::UbxFile;
-use coastnav::nav::measurement::Unused;
-use coastnav::obs::IngestEvent;
-use coastnav::session::{Session, Solution};
+use coastnav_core::gnss::ephemeris::NavStore;
+use coastnav_core::ingest::source::UbxFile;
+use coastnav_core::nav::measurement::Unused;
+use coastnav_core::obs::IngestEvent;
+use coastnav_core::session::{Session, Solution};
 
 use common::{data, ecef_of, quantile};
 
@@ -20,7 +20,7 @@ struct Run {
 /// satellites had an ephemeris (decoded from the stream: enough to fix).
 fn run(rel: &str) -> Run {
     let mut src = UbxFile::open(&data(rel)).unwrap();
-    let mut session = Session::new(coastnav::engine::Engine::default(), NavStore::new());
+    let mut session = Session::new(coastnav_core::engine::Engine::default(), NavStore::new());
     let mut solutions = Vec::new();
     for ev in src.by_ref() {
         if let Some(s) = session.push(ev.unwrap()) {
@@ -52,7 +52,7 @@ fn check_against_nav_pvt(rel: &str, max_median_m: f64) {
     let mut dists = Vec::new();
     for s in tail {
         if let (Ok(f), Some(rf)) = (&s.outcome.fix, &s.receiver_fix) {
-            let frame = coastnav::gnss::geodesy::EnuFrame::at(ecef_of(rf.lat_deg, rf.lon_deg, rf.height_m));
+            let frame = coastnav_core::gnss::geodesy::EnuFrame::at(ecef_of(rf.lat_deg, rf.lon_deg, rf.height_m));
             let enu = frame.enu_of_point(&f.ecef_m);
             dists.push(enu.x.hypot(enu.y));
         }

@@ -8,12 +8,12 @@ use std::process::ExitCode;
 use anyhow::Context;
 use plotters::prelude::*;
 
+use crate::availability::{self, area_mean, Point, Study, Tally};
 use crate::config::Config;
-use crate::integrity::availability::{self, area_mean, Point, Study, Tally};
-use crate::nav::clock::ClockModel;
-use crate::nav::oscillator::Oscillator;
-use crate::sim::constellation::gps24;
-use crate::sim::scenario::parse_gpst;
+use coastnav_core::gnss::time::parse_gpst;
+use coastnav_core::nav::clock::ClockModel;
+use coastnav_core::nav::oscillator::Oscillator;
+use coastnav_sim::constellation::gps24;
 
 #[derive(Clone, Copy, clap::ValueEnum)]
 enum Constellation {

@@ -8,10 +8,10 @@ use std::process::ExitCode;
 use anyhow::{anyhow, bail, Context};
 use plotters::prelude::*;
 
-use crate::gnss::constants::C_MPS;
-use crate::nav::calibrate::{solver_config, AdevEstimate, CalibrateOptions, Calibration, ClockSample, Coefficient};
-use crate::nav::filter::FilterConfig;
-use crate::replay::{Replay, ReplayOptions};
+use crate::calibrate::{solver_config, AdevEstimate, CalibrateOptions, Calibration, ClockSample, Coefficient};
+use coastnav_core::gnss::constants::C_MPS;
+use coastnav_core::nav::filter::FilterConfig;
+use coastnav_core::replay::{Replay, ReplayOptions};
 
 #[derive(clap::Args)]
 pub struct CalibrateArgs {

@@ -8,6 +8,7 @@ mod report;
 mod run;
 mod sim;
 mod watch;
+mod watch_client;
 
 use std::process::ExitCode;
 

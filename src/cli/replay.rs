@@ -8,9 +8,9 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 
 use crate::config::Config;
-use crate::nav::filter::PositionModel;
-use crate::publish::json;
-use crate::replay::{Replay, ReplayError, ReplayOptions, Summary};
+use coastnav_core::nav::filter::PositionModel;
+use coastnav_core::replay::{Replay, ReplayError, ReplayOptions, Summary};
+use coastnav_core::schema as json;
 
 #[derive(clap::Args)]
 pub struct ReplayArgs {

@@ -7,9 +7,9 @@ use std::time::Duration;
 use anyhow::Context;
 
 use crate::config::{Config, ConfigError};
-use crate::daemon::record::RecordConfig;
-use crate::daemon::source::SourceSpec;
-use crate::daemon::{Daemon, DaemonOptions};
+use coastnav_daemon::record::RecordConfig;
+use coastnav_daemon::source::SourceSpec;
+use coastnav_daemon::{Daemon, DaemonOptions};
 
 #[derive(clap::Args)]
 pub struct RunArgs {

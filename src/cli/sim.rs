@@ -5,8 +5,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
-use crate::sim::generate::simulate;
-use crate::sim::scenario::Scenario;
+use coastnav_sim::generate::simulate;
+use coastnav_sim::scenario::Scenario;
 
 #[derive(clap::Args)]
 pub struct SimArgs {
@@ -26,7 +26,7 @@ pub struct SimArgs {
 /// Write `bytes`, gzip-compressed when the name ends in `.gz`.
 fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let data = if path.extension().is_some_and(|e| e == "gz") {
-        crate::sim::gzip(bytes)
+        coastnav_core::ingest::gzip::gzip(bytes)
     } else {
         bytes.to_vec()
     };

@@ -9,8 +9,8 @@ use std::process::ExitCode;
 use anyhow::Context;
 use serde_json::Value;
 
+use super::watch_client::{EpochView, GpsdEpochs, GPSD_WATCH};
 use crate::config::DaemonConfig;
-use crate::daemon::watch::{EpochView, GpsdEpochs, GPSD_WATCH};
 
 #[derive(clap::Args)]
 pub struct WatchArgs {

@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 use nalgebra::Vector3;
 use serde::Deserialize;
 
-use crate::gnss::geodesy::EnuFrame;
-use crate::sim::truth::Truth;
+use coastnav_core::gnss::geodesy::EnuFrame;
+use coastnav_sim::truth::Truth;
 use stanford::{Region, RegionCounts};
 pub use stats::{quantile, rms};
 
@@ -182,7 +182,7 @@ fn read_maybe_gz(path: &Path) -> Result<Vec<u8>, ReportError> {
     };
     let bytes = std::fs::read(path).map_err(read_err)?;
     if path.extension().is_some_and(|e| e == "gz") {
-        crate::sim::gunzip(&bytes).map_err(read_err)
+        coastnav_core::ingest::gzip::gunzip(&bytes).map_err(read_err)
     } else {
         Ok(bytes)
     }

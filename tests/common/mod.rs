@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
-use coastnav::gnss::geodesy::{EnuFrame, Lla};
+use coastnav_core::gnss::geodesy::{EnuFrame, Lla};
 use nalgebra::Vector3;
 
 /// `../shared/data/<rel>`, failing clearly when the shared data set is missing.
@@ -55,8 +55,8 @@ pub fn ecef_of(lat_deg: f64, lon_deg: f64, h_m: f64) -> Vector3<f64> {
 /// The solver's error model set to the simulator's budget (the shipped scenarios'
 /// defaults: SIS 0.5 m, ionospheric residual 1 m vertical, code noise 0.3 m), on
 /// raw code: the weights and gains of a receiver tuned to its errors.
-pub fn sim_budget_solver() -> coastnav::nav::wls::SolverConfig {
-    let mut s = coastnav::nav::wls::SolverConfig::default();
+pub fn sim_budget_solver() -> coastnav_core::config::SolverConfig {
+    let mut s = coastnav_core::config::SolverConfig::default();
     s.model.error.sigma_ura_m = Some(0.5);
     // the simulator's orbit/clock error is the whole 0.5 m: the accuracy model too
     s.model.error.ure_over_ura = 1.0;

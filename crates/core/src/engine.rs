@@ -1,0 +1,564 @@
+//! The per-epoch engine: one synchronous entry point shared by replay, the
+//! daemon and the simulator. select -> prepare -> solve -> report.
+
+use arrayvec::ArrayVec;
+use nalgebra::Vector4;
+
+use crate::config::SolverConfig;
+use crate::exclusion::{detect_and_exclude, normalised_prediction_residual, Checked, Excluded, HoldOut};
+use crate::gnss::constants::C_MPS;
+use crate::gnss::ephemeris::NavStore;
+use crate::gnss::time::GpsTime;
+use crate::integrity::raim::{Integrity, RaimTables, Suspect};
+use crate::nav::clock::ClockModel;
+use crate::nav::filter::{ClockFilter, ClockState, FilterConfig, Prediction, MS_M};
+use crate::nav::measurement::{atmosphere, linearise, prepare, sagnac_range_m, Prepared, Unused};
+use crate::nav::oscillator::{Oscillator, OscillatorError};
+use crate::nav::smoothing::Smoother;
+use crate::nav::wls::{solve, NoFix, Prior, Rejections, WlsFix};
+use crate::obs::{EpochObs, MAX_SV};
+
+/// What the engine says about one satellite of the epoch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SatReport {
+    pub prn: u8,
+    pub el_rad: Option<f64>,
+    pub az_rad: Option<f64>,
+    pub cno_dbhz: f64,
+    pub residual_m: Option<f64>,
+    pub sigma_m: Option<f64>,
+    pub iono_m: Option<f64>,
+    pub tropo_m: Option<f64>,
+    /// `None` when used.
+    pub unused: Option<Unused>,
+}
+
+/// How the epoch's fix was made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// From this epoch's satellites alone.
+    Snapshot,
+    /// With the filter's predicted clock as one more measurement.
+    ClockAided,
+}
+
+impl Mode {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Mode::Snapshot => "snapshot",
+            Mode::ClockAided => "clock-aided",
+        }
+    }
+}
+
+/// The receiver clock as the filter sees it at the epoch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClockReport {
+    pub state: ClockState,
+    /// A whole-millisecond receiver clock step found at this epoch.
+    pub jump_ms: Option<i64>,
+    /// The clock did something its model cannot explain; the filter restarted.
+    pub anomaly: bool,
+}
+
+/// Integrity as a snapshot receiver would have it, computed beside the clock-aided
+/// solution so that the two can be compared epoch by epoch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SideIntegrity {
+    pub integrity: Integrity,
+    pub excluded: Excluded,
+}
+
+/// The result of one epoch.
+#[derive(Debug, Clone)]
+pub struct EpochOutcome {
+    pub time: GpsTime,
+    pub leap_s: Option<i32>,
+    pub mode: Mode,
+    /// The fix after fault detection and exclusion.
+    pub fix: Result<WlsFix, NoFix>,
+    /// The filter's clock (also when there is no fix: the coasting prediction).
+    pub clock: Option<ClockReport>,
+    /// RAIM on the epoch's fix (clock-aided when the fix was).
+    pub integrity: Integrity,
+    /// Rows RAIM excluded at this epoch.
+    pub excluded: Excluded,
+    /// Satellites held out since an earlier exclusion (their residuals not yet clean
+    /// for `exclusion_hold_s`).
+    pub held_out: ArrayVec<u8, MAX_SV>,
+    /// Snapshot RAIM of the same epoch, when the engine runs the clock filter.
+    pub integrity_snapshot: Option<SideIntegrity>,
+    pub sats: ArrayVec<SatReport, MAX_SV>,
+}
+
+impl SideIntegrity {
+    /// A fault was detected at this epoch (whether or not it could be excluded).
+    pub fn fault_detected(&self) -> bool {
+        !self.excluded.is_empty() || matches!(self.integrity, Integrity::Available(r) if r.fault_detected)
+    }
+}
+
+impl EpochOutcome {
+    /// A fault was detected at this epoch (whether or not it could be excluded).
+    pub fn fault_detected(&self) -> bool {
+        !self.excluded.is_empty() || matches!(self.integrity, Integrity::Available(r) if r.fault_detected)
+    }
+}
+
+/// The engine and what it carries across epochs.
+#[derive(Debug, Clone)]
+pub struct Engine {
+    cfg: SolverConfig,
+    raim: RaimTables,
+    smoother: Smoother,
+    filter: Option<ClockFilter>,
+    /// Last solution [x, y, z, c dt]: the next Gauss-Newton start.
+    last: Option<Vector4<f64>>,
+    held_out: HoldOut,
+}
+
+impl Default for Engine {
+    fn default() -> Self {
+        Engine::new(SolverConfig::default())
+    }
+}
+
+/// What the common-mode innovation says about the receiver clock.
+enum ClockEvent {
+    Nominal,
+    Jump(i64),
+    Anomaly,
+}
+
+/// One epoch's solution before it is reported.
+struct Solved {
+    mode: Mode,
+    checked: Result<Checked, NoFix>,
+    clock: Option<ClockReport>,
+    side: Option<SideIntegrity>,
+}
+
+impl Engine {
+    /// The engine a configuration asks for: clock-aided with the named oscillator,
+    /// or snapshot only when it is "none".
+    pub fn from_config(solver: SolverConfig, filter: &FilterConfig) -> Result<Engine, OscillatorError> {
+        Ok(match Oscillator::resolve(&filter.oscillator)? {
+            None => Engine::new(solver),
+            Some(osc) => Engine::with_filter(
+                solver,
+                ClockFilter::new(ClockModel::from_oscillator(&osc), filter.clone()),
+            ),
+        })
+    }
+
+    /// Snapshot positioning only.
+    pub fn new(cfg: SolverConfig) -> Self {
+        Engine {
+            cfg,
+            raim: RaimTables::new(&cfg.raim),
+            smoother: Smoother::new(cfg.smoothing_window_s, cfg.smoothing_step_gate_m),
+            filter: None,
+            last: None,
+            held_out: HoldOut::default(),
+        }
+    }
+
+    /// Clock-aided positioning with the position + four-state clock filter.
+    pub fn with_filter(cfg: SolverConfig, filter: ClockFilter) -> Self {
+        Engine {
+            filter: Some(filter),
+            ..Engine::new(cfg)
+        }
+    }
+
+    pub fn config(&self) -> &SolverConfig {
+        &self.cfg
+    }
+
+    /// The clock filter, when the engine runs one.
+    pub fn filter(&self) -> Option<&ClockFilter> {
+        self.filter.as_ref()
+    }
+
+    pub fn step(&mut self, raw: &EpochObs, nav: &NavStore) -> EpochOutcome {
+        let mut obs = raw.clone();
+        self.smoother.apply(&mut obs);
+        let obs = &obs;
+        let mut prepared: ArrayVec<Prepared, MAX_SV> = ArrayVec::new();
+        let mut held: ArrayVec<Prepared, MAX_SV> = ArrayVec::new();
+        let mut rejected = Rejections::new();
+        for o in &obs.sats {
+            match prepare(o, &obs.time, nav) {
+                Ok(p) if self.held_out.contains(p.prn) => {
+                    held.push(p);
+                    rejected.push((p.prn, Unused::Excluded));
+                }
+                Ok(p) => prepared.push(p),
+                Err(why) => rejected.push((o.prn, why)),
+            }
+        }
+        let mut solve_rejected = Rejections::new();
+        let solved = match self.filter.as_ref().and_then(|f| f.predict(&obs.time)) {
+            Some(pred) => self.aided(pred, &prepared, obs, nav, &mut solve_rejected),
+            None => {
+                let checked = self.snapshot(&prepared, obs, nav, &mut solve_rejected);
+                if let (Some(f), Ok(c)) = (self.filter.as_mut(), &checked) {
+                    f.init(&c.fix, obs.time);
+                }
+                let side = self.filter.as_ref().and(checked.as_ref().ok()).map(|c| SideIntegrity {
+                    integrity: c.integrity,
+                    excluded: c.excluded.clone(),
+                });
+                Solved {
+                    mode: Mode::Snapshot,
+                    checked,
+                    clock: None,
+                    side,
+                }
+            }
+        };
+        rejected.extend(solve_rejected);
+        let (fix, integrity, excluded) = match solved.checked {
+            Ok(c) => (Ok(c.fix), c.integrity, c.excluded),
+            Err(e) => (Err(e), Integrity::Unavailable("no fix"), Excluded::new()),
+        };
+        self.hold_out(&excluded, &mut rejected, &obs.time);
+        if let Ok(f) = &fix {
+            self.review_held(&held, f, &obs.time, nav);
+        }
+        self.last = fix
+            .as_ref()
+            .ok()
+            .map(|f| Vector4::new(f.ecef_m.x, f.ecef_m.y, f.ecef_m.z, f.clock_bias_m));
+        EpochOutcome {
+            time: obs.time,
+            leap_s: obs.leap_s,
+            mode: solved.mode,
+            sats: report(obs, &prepared, &held, &fix, &rejected),
+            fix,
+            clock: solved.clock,
+            integrity,
+            excluded,
+            held_out: self.held_out.prns().collect(),
+            integrity_snapshot: solved.side,
+        }
+    }
+
+    /// Satellites excluded at this epoch stay out of the next ones.
+    fn hold_out(&mut self, excluded: &Excluded, rejected: &mut Rejections, t: &GpsTime) {
+        for e in excluded {
+            match e {
+                Suspect::Satellite(prn) => {
+                    tracing::warn!(tow_s = t.tow_s, prn, "RAIM: fault detected, satellite excluded");
+                    self.held_out.add(*prn);
+                    rejected.retain(|(p, _)| p != prn);
+                    rejected.push((*prn, Unused::Excluded));
+                }
+                Suspect::Clock => {
+                    tracing::warn!(
+                        tow_s = t.tow_s,
+                        "RAIM: the predicted clock excluded, clock states restarted"
+                    )
+                }
+            }
+        }
+    }
+
+    /// Test each held-out satellite against the fix it took no part in; re-admit
+    /// those clean for the hold time.
+    fn review_held(&mut self, held: &[Prepared], fix: &WlsFix, t: &GpsTime, nav: &NavStore) {
+        let limit = self.raim.row_limit();
+        for p in held {
+            let clean = atmosphere(p, &fix.receiver, nav.iono.as_ref(), &self.cfg.model).is_ok_and(|a| {
+                let row = linearise(p, &fix.ecef_m, &a);
+                normalised_prediction_residual(fix, &row).abs() <= limit
+            });
+            if self.held_out.review(p.prn, clean, t, self.cfg.raim.exclusion_hold_s) {
+                tracing::info!(tow_s = t.tow_s, prn = p.prn, "RAIM: satellite clean again, re-admitted");
+            }
+        }
+    }
+
+    /// Detection and exclusion on a fix.
+    fn check(&mut self, fix: WlsFix, prior: Option<&Prior>) -> Checked {
+        detect_and_exclude(fix, prior, &mut self.raim, &self.cfg)
+    }
+
+    /// The snapshot receiver's view of the clock-aided epoch: its fix without the
+    /// prior, tested (and excluded) alike.
+    fn snapshot_side(&mut self, aided: &WlsFix) -> SideIntegrity {
+        match aided.refit(|_| true, None, self.cfg.wls()) {
+            Ok(f) => {
+                let c = self.check(f, None);
+                SideIntegrity {
+                    integrity: c.integrity,
+                    excluded: c.excluded,
+                }
+            }
+            Err(_) => SideIntegrity {
+                integrity: Integrity::Unavailable("no snapshot fix"),
+                excluded: Excluded::new(),
+            },
+        }
+    }
+
+    /// The epoch with the filter: jumps and anomalies first, then the fix with the
+    /// predicted clock as a prior, detection and exclusion, then the update. No
+    /// fix: the clock coasts.
+    fn aided(
+        &mut self,
+        mut pred: Prediction,
+        prepared: &[Prepared],
+        obs: &EpochObs,
+        nav: &NavStore,
+        rejected: &mut Rejections,
+    ) -> Solved {
+        let filter = self.filter.as_mut().expect("aided needs the filter");
+        let mut jump_ms = None;
+        match clock_event(filter, &pred, prepared) {
+            ClockEvent::Nominal => {}
+            ClockEvent::Jump(k) => {
+                tracing::info!(
+                    tow_s = obs.time.tow_s,
+                    ms = k,
+                    clk_reset = obs.clock_reset,
+                    "receiver clock jump"
+                );
+                filter.apply_jump(k, &mut pred);
+                jump_ms = Some(k);
+            }
+            ClockEvent::Anomaly => {
+                tracing::warn!(
+                    tow_s = obs.time.tow_s,
+                    "clock anomaly: innovation far outside the prediction, clock states restarted"
+                );
+                return self.restart_clock(&pred, prepared, obs, nav, rejected);
+            }
+        }
+        let prior = filter.prior(&pred);
+        let start = Vector4::new(pred.x[0], pred.x[1], pred.x[2], prior.mean[3]);
+        let start = if self.last.is_some() { start } else { Vector4::zeros() };
+        let fix = solve(
+            prepared,
+            &obs.time,
+            start,
+            nav.iono.as_ref(),
+            self.cfg.wls(),
+            Some(&prior),
+            rejected,
+        );
+        if let Ok(f) = &fix {
+            if let Some(w) = clock_row_residual(f, &prior).filter(|w| w.abs() > filter.config().anomaly_sigmas) {
+                tracing::warn!(
+                    tow_s = obs.time.tow_s,
+                    normalised = w,
+                    "predicted clock inconsistent with the satellites: clock states restarted"
+                );
+                return self.restart_clock(&pred, prepared, obs, nav, rejected);
+            }
+        }
+        let side = fix.as_ref().ok().map(|f| self.snapshot_side(f));
+        let checked = fix.map(|f| self.check(f, Some(&prior)));
+        if matches!(&checked, Ok(c) if !c.clock_used) {
+            let mut solved = self.restart_from(&pred, checked, obs);
+            solved.side = side;
+            return solved;
+        }
+        let filter = self.filter.as_mut().expect("filter");
+        // a fault detected and not excluded must not be learnt: the clock coasts
+        let state = match &checked {
+            Ok(c) if !matches!(c.integrity, Integrity::Available(r) if r.fault_detected) => {
+                filter.update(&pred, &c.fix);
+                filter.clock_state(&pred)
+            }
+            _ => pred.coasting_state(),
+        };
+        let report = ClockReport {
+            state,
+            jump_ms,
+            anomaly: false,
+        };
+        Solved {
+            mode: Mode::ClockAided,
+            checked,
+            clock: Some(report),
+            side,
+        }
+    }
+
+    /// An anomaly: this epoch is a snapshot fix, and the filter restarts from it.
+    fn restart_clock(
+        &mut self,
+        pred: &Prediction,
+        prepared: &[Prepared],
+        obs: &EpochObs,
+        nav: &NavStore,
+        rejected: &mut Rejections,
+    ) -> Solved {
+        let checked = self.snapshot(prepared, obs, nav, rejected);
+        let mut solved = self.restart_from(pred, checked, obs);
+        solved.side = solved.checked.as_ref().ok().map(|c| SideIntegrity {
+            integrity: c.integrity,
+            excluded: c.excluded.clone(),
+        });
+        solved
+    }
+
+    /// Restart the clock states from a snapshot fix, with the drift the anomaly
+    /// revealed (innovation over the time since the last update).
+    fn restart_from(&mut self, pred: &Prediction, checked: Result<Checked, NoFix>, obs: &EpochObs) -> Solved {
+        let filter = self.filter.as_mut().expect("filter");
+        let mut state = pred.coasting_state();
+        if let Ok(c) = &checked {
+            let f = &c.fix;
+            let dt = filter.time().map_or(1.0, |t| obs.time.diff_s(&t)).max(1e-3);
+            let (c_pred, _) = pred.seen_clock_m();
+            let correction = (f.clock_bias_m - c_pred) / dt;
+            filter.init_with_drift(f, obs.time, state.drift_mps + correction, correction.abs());
+            state = filter.clock_state(pred);
+        }
+        let report = ClockReport {
+            state,
+            jump_ms: None,
+            anomaly: true,
+        };
+        Solved {
+            mode: Mode::Snapshot,
+            checked,
+            clock: Some(report),
+            side: None,
+        }
+    }
+
+    /// The snapshot fix, tested and excluded.
+    fn snapshot(
+        &mut self,
+        prepared: &[Prepared],
+        obs: &EpochObs,
+        nav: &NavStore,
+        rejected: &mut Rejections,
+    ) -> Result<Checked, NoFix> {
+        let mut fix = self.solve_from(self.last, prepared, obs, nav, rejected);
+        if fix.is_err() && self.last.is_some() {
+            // a stale start (after a gap or a jump) must not cost the fix
+            fix = self.solve_from(None, prepared, obs, nav, rejected);
+        }
+        fix.map(|f| self.check(f, None))
+    }
+
+    fn solve_from(
+        &self,
+        start: Option<Vector4<f64>>,
+        prepared: &[Prepared],
+        obs: &EpochObs,
+        nav: &NavStore,
+        rejected: &mut Rejections,
+    ) -> Result<WlsFix, NoFix> {
+        let start = start.unwrap_or_else(Vector4::zeros);
+        solve(
+            prepared,
+            &obs.time,
+            start,
+            nav.iono.as_ref(),
+            self.cfg.wls(),
+            None,
+            rejected,
+        )
+    }
+}
+
+/// The clock row's normalised residual in the aided fix: (prior - estimate) over
+/// the residual's sigma (prior variance minus the estimate's). None unless the
+/// satellites alone are redundant (five or more): with four, a satellite's fault
+/// and the clock's look alike, and RAIM (detection without exclusion) says so.
+fn clock_row_residual(fix: &WlsFix, prior: &Prior) -> Option<f64> {
+    let prior_var = 1.0 / prior.info[(3, 3)];
+    let resid_var = prior_var - fix.cov[(3, 3)];
+    (prior.rows == 1 && fix.rows.len() >= 5 && resid_var > 1e-9 * prior_var)
+        .then(|| (prior.mean[3] - fix.clock_bias_m) / resid_var.sqrt())
+}
+
+/// Below this many metres the common-mode innovation is never an anomaly (the
+/// last position may be tens of metres off for a moving receiver).
+const ANOMALY_FLOOR_M: f64 = 500.0;
+
+/// The median of the satellites' innovations at the predicted position and clock
+/// (a clock step moves them all alike): a whole number of milliseconds is a jump;
+/// far outside the prediction, an anomaly.
+fn clock_event(filter: &ClockFilter, pred: &Prediction, prepared: &[Prepared]) -> ClockEvent {
+    let (clock_m, var) = pred.seen_clock_m();
+    let pos = pred.x.fixed_rows::<3>(0).into_owned();
+    let Some(common_m) = common_mode_m(prepared, &pos).map(|c| c - clock_m) else {
+        return ClockEvent::Nominal;
+    };
+    let fc = filter.config();
+    let k = (common_m / MS_M).round();
+    if k != 0.0 && (common_m - k * MS_M).abs() < fc.jump_tolerance_m {
+        return ClockEvent::Jump(k as i64);
+    }
+    if common_m.abs() > (fc.anomaly_sigmas * var.max(0.0).sqrt()).max(ANOMALY_FLOOR_M) {
+        return ClockEvent::Anomaly;
+    }
+    ClockEvent::Nominal
+}
+
+/// Median over the satellites of pseudorange + satellite clock - range at `pos`:
+/// the receiver clock as the satellites see it, m. Geometry only: the atmosphere
+/// (metres) does not matter against a millisecond (300 km) or the anomaly floor.
+fn common_mode_m(prepared: &[Prepared], pos: &nalgebra::Vector3<f64>) -> Option<f64> {
+    let mut v: ArrayVec<f64, MAX_SV> = prepared
+        .iter()
+        .map(|p| p.pseudorange_m + C_MPS * p.sat.clock_s - sagnac_range_m(&p.sat.pos_ecef_m, pos).0)
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    Some(v[v.len() / 2])
+}
+
+fn report(
+    obs: &EpochObs,
+    prepared: &[Prepared],
+    held: &[Prepared],
+    fix: &Result<WlsFix, NoFix>,
+    rejected: &Rejections,
+) -> ArrayVec<SatReport, MAX_SV> {
+    obs.sats
+        .iter()
+        .map(|o| {
+            let mut rep = SatReport {
+                prn: o.prn,
+                el_rad: None,
+                az_rad: None,
+                cno_dbhz: o.cno_dbhz,
+                residual_m: None,
+                sigma_m: None,
+                iono_m: None,
+                tropo_m: None,
+                unused: rejected.iter().find(|(p, _)| *p == o.prn).map(|(_, w)| *w),
+            };
+            match fix {
+                Ok(f) => {
+                    if let Some(i) = f.rows.iter().position(|r| r.prn == o.prn) {
+                        let r = &f.rows[i];
+                        rep.el_rad = Some(r.el_rad);
+                        rep.az_rad = Some(r.az_rad);
+                        rep.residual_m = Some(f.residuals_m[i]);
+                        rep.sigma_m = Some(r.sigma_m);
+                        rep.iono_m = Some(r.iono_m);
+                        rep.tropo_m = Some(r.tropo_m);
+                    } else if let Some(p) = prepared.iter().chain(held).find(|p| p.prn == o.prn) {
+                        // not used (e.g. below the mask): still say where it is
+                        let (az, el) = f.receiver.enu.az_el(&p.sat.pos_ecef_m);
+                        rep.az_rad = Some(az);
+                        rep.el_rad = Some(el);
+                    }
+                }
+                Err(_) if rep.unused.is_none() => rep.unused = Some(Unused::NoSolution),
+                Err(_) => {}
+            }
+            rep
+        })
+        .collect()
+}

@@ -1,0 +1,400 @@
+//! GPS broadcast ephemeris (LNAV): parameters, satellite position and clock
+//! per IS-GPS-200 Table 20-IV, and the per-PRN store that picks which one to use.
+
+use nalgebra::Vector3;
+
+use super::constants::{F_REL_S_PER_SQRT_M, MAX_GPS_PRN, MU_M3PS2, OMEGA_E_RADPS};
+use super::corrections::{KlobucharParams, UtcParams};
+use super::time::{wrap_week, GpsTime};
+
+/// One GPS LNAV ephemeris + clock set, in SI units (angles in radians,
+/// as broadcast after scaling by the ICD's semicircles -> GPS_PI).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GpsEphemeris {
+    pub prn: u8,
+    /// Full GPS week of toe (and toc; resolved from the 10-bit broadcast week).
+    pub week: u32,
+    pub toe_s: f64,
+    pub toc_s: f64,
+    pub af0_s: f64,
+    pub af1_s_per_s: f64,
+    pub af2_s_per_s2: f64,
+    pub tgd_s: f64,
+    pub iode: u16,
+    pub iodc: u16,
+    pub sqrt_a_sqrtm: f64,
+    pub e: f64,
+    pub m0_rad: f64,
+    pub delta_n_radps: f64,
+    pub omega0_rad: f64,
+    pub i0_rad: f64,
+    pub omega_rad: f64,
+    pub omega_dot_radps: f64,
+    pub idot_radps: f64,
+    pub cuc_rad: f64,
+    pub cus_rad: f64,
+    pub crc_m: f64,
+    pub crs_m: f64,
+    pub cic_rad: f64,
+    pub cis_rad: f64,
+    /// User range accuracy, m (from the URA index, IS-GPS-200 20.3.3.3.1.3).
+    pub ura_m: f64,
+    /// 6-bit SV health; 0 = all signals OK.
+    pub health: u8,
+    /// Curve-fit interval, hours (LNAV fit flag 0 -> 4 h).
+    pub fit_interval_h: f64,
+}
+
+/// Satellite position (ECEF at the transmit instant) and clock offset.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SatState {
+    /// Antenna phase centre position in the ECEF frame of the transmit time, m.
+    pub pos_ecef_m: Vector3<f64>,
+    /// Satellite clock offset dt_sv, s, relativistic term included and TGD removed
+    /// (the L1 C/A single-frequency user correction, IS-GPS-200 20.3.3.3.3.2).
+    pub clock_s: f64,
+    pub ura_m: f64,
+}
+
+/// Kepler's equation tolerance (measurement-model.md: iterate to 1e-12 rad).
+const KEPLER_TOL_RAD: f64 = 1e-12;
+const KEPLER_MAX_ITER: usize = 30;
+
+impl GpsEphemeris {
+    pub fn toe(&self) -> GpsTime {
+        GpsTime::new(self.week, self.toe_s)
+    }
+
+    pub fn toc(&self) -> GpsTime {
+        GpsTime::new(self.week, self.toc_s)
+    }
+
+    /// Half of the curve-fit interval, s: the ephemeris is valid within toe +- this.
+    pub fn half_fit_s(&self) -> f64 {
+        self.fit_interval_h.max(4.0) * 1800.0
+    }
+
+    /// Usable at `t`: healthy and inside its fit interval.
+    pub fn check_at(&self, t: &GpsTime) -> Result<(), EphemerisIssue> {
+        if wrap_week(t.diff_s(&self.toe())).abs() > self.half_fit_s() {
+            return Err(EphemerisIssue::OutsideFit);
+        }
+        if self.health != 0 {
+            return Err(EphemerisIssue::Unhealthy);
+        }
+        Ok(())
+    }
+
+    /// Eccentric anomaly at GPS time `t`.
+    fn eccentric_anomaly(&self, tk_s: f64) -> f64 {
+        let a = self.sqrt_a_sqrtm * self.sqrt_a_sqrtm;
+        let n = (MU_M3PS2 / (a * a * a)).sqrt() + self.delta_n_radps;
+        let m = self.m0_rad + n * tk_s;
+        let mut e_anom = m;
+        for _ in 0..KEPLER_MAX_ITER {
+            let next = m + self.e * e_anom.sin();
+            let done = (next - e_anom).abs() < KEPLER_TOL_RAD;
+            e_anom = next;
+            if done {
+                break;
+            }
+        }
+        e_anom
+    }
+
+    /// Satellite clock offset at GPS time `t` (s): polynomial + relativistic - TGD.
+    pub fn clock_s(&self, t: &GpsTime) -> f64 {
+        let tk = wrap_week(t.diff_s(&self.toe()));
+        self.clock_with_anomaly_s(t, self.eccentric_anomaly(tk))
+    }
+
+    fn clock_with_anomaly_s(&self, t: &GpsTime, e_anom: f64) -> f64 {
+        let rel = F_REL_S_PER_SQRT_M * self.e * self.sqrt_a_sqrtm * e_anom.sin();
+        self.clock_poly_s(t) + rel - self.tgd_s
+    }
+
+    /// The af0/af1/af2 polynomial alone, s.
+    pub fn clock_poly_s(&self, t: &GpsTime) -> f64 {
+        let dt = wrap_week(t.diff_s(&self.toc()));
+        self.af0_s + self.af1_s_per_s * dt + self.af2_s_per_s2 * dt * dt
+    }
+
+    /// ECEF position (in the Earth-fixed frame at `t` itself) per IS-GPS-200 Table 20-IV.
+    pub fn position_ecef_m(&self, t: &GpsTime) -> Vector3<f64> {
+        self.orbit(t).0
+    }
+
+    /// Position and eccentric anomaly at `t`.
+    fn orbit(&self, t: &GpsTime) -> (Vector3<f64>, f64) {
+        let tk = wrap_week(t.diff_s(&self.toe()));
+        let a = self.sqrt_a_sqrtm * self.sqrt_a_sqrtm;
+        let e_anom = self.eccentric_anomaly(tk);
+        let (se, ce) = e_anom.sin_cos();
+        let nu = ((1.0 - self.e * self.e).sqrt() * se).atan2(ce - self.e);
+        let phi = nu + self.omega_rad;
+        let (s2p, c2p) = (2.0 * phi).sin_cos();
+        let u = phi + self.cus_rad * s2p + self.cuc_rad * c2p;
+        let r = a * (1.0 - self.e * ce) + self.crs_m * s2p + self.crc_m * c2p;
+        let i = self.i0_rad + self.idot_radps * tk + self.cis_rad * s2p + self.cic_rad * c2p;
+        let (x_orb, y_orb) = (r * u.cos(), r * u.sin());
+        let omega_k = self.omega0_rad + (self.omega_dot_radps - OMEGA_E_RADPS) * tk - OMEGA_E_RADPS * self.toe_s;
+        let (so, co) = omega_k.sin_cos();
+        let (si, ci) = i.sin_cos();
+        (
+            Vector3::new(x_orb * co - y_orb * ci * so, x_orb * so + y_orb * ci * co, y_orb * si),
+            e_anom,
+        )
+    }
+
+    /// Position and clock at the transmit time of a signal received at receiver time
+    /// `t_rx` with raw pseudorange `pr_m`: t = t_rx - P/c - dt_sv. One Kepler solve: the
+    /// orbit is evaluated at t_rx - P/c - (af polynomial), which differs from t by the
+    /// relativistic term and TGD (< 100 ns, < 0.5 mm of satellite motion).
+    pub fn state_at_transmit(&self, t_rx: &GpsTime, pr_m: f64) -> SatState {
+        let t_sv = t_rx.add_s(-pr_m / super::constants::C_MPS);
+        let t = t_sv.add_s(-self.clock_poly_s(&t_sv));
+        let (pos_ecef_m, e_anom) = self.orbit(&t);
+        SatState {
+            pos_ecef_m,
+            clock_s: self.clock_with_anomaly_s(&t, e_anom),
+            ura_m: self.ura_m,
+        }
+    }
+}
+
+/// Why an ephemeris cannot serve a satellite at a given time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EphemerisIssue {
+    NoEphemeris,
+    Unhealthy,
+    OutsideFit,
+}
+
+impl EphemerisIssue {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            EphemerisIssue::NoEphemeris => "no ephemeris",
+            EphemerisIssue::Unhealthy => "unhealthy",
+            EphemerisIssue::OutsideFit => "ephemeris outside fit interval",
+        }
+    }
+}
+
+/// How many ephemerides of one PRN are kept: enough for a day of 2-hourly
+/// uploads from a RINEX file, bounded for a live stream.
+const MAX_EPH_PER_PRN: usize = 48;
+
+/// Everything broadcast that the solver needs: ephemerides per PRN (with the
+/// selection rule), the Klobuchar coefficients and the UTC parameters.
+#[derive(Debug, Clone, Default)]
+pub struct NavStore {
+    by_prn: Vec<Vec<GpsEphemeris>>,
+    pub iono: Option<KlobucharParams>,
+    pub utc: Option<UtcParams>,
+}
+
+impl NavStore {
+    pub fn new() -> Self {
+        NavStore {
+            by_prn: vec![Vec::new(); MAX_GPS_PRN as usize + 1],
+            iono: None,
+            utc: None,
+        }
+    }
+
+    /// Add an ephemeris; an identical (toe, IODE) set replaces the old copy. Returns
+    /// false when the PRN is out of range.
+    pub fn insert(&mut self, eph: GpsEphemeris) -> bool {
+        if self.by_prn.is_empty() {
+            *self = NavStore::new();
+        }
+        let Some(list) = self.by_prn.get_mut(eph.prn as usize).filter(|_| eph.prn > 0) else {
+            return false;
+        };
+        let toe = eph.toe();
+        if let Some(old) = list
+            .iter_mut()
+            .find(|e| e.iode == eph.iode && e.toe().diff_s(&toe) == 0.0)
+        {
+            *old = eph;
+            return true;
+        }
+        list.push(eph);
+        list.sort_by(|a, b| a.toe().total_s().total_cmp(&b.toe().total_s()));
+        if list.len() > MAX_EPH_PER_PRN {
+            list.remove(0);
+        }
+        true
+    }
+
+    pub fn len(&self) -> usize {
+        self.by_prn.iter().map(Vec::len).sum()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The usable ephemeris of `prn` at `t` nearest in toe, or why there is none.
+    pub fn select(&self, prn: u8, t: &GpsTime) -> Result<&GpsEphemeris, EphemerisIssue> {
+        let list = self.by_prn.get(prn as usize).ok_or(EphemerisIssue::NoEphemeris)?;
+        let mut issue = EphemerisIssue::NoEphemeris;
+        let mut best: Option<(&GpsEphemeris, f64)> = None;
+        for eph in list {
+            match eph.check_at(t) {
+                Ok(()) => {
+                    let dt = wrap_week(t.diff_s(&eph.toe())).abs();
+                    if best.is_none_or(|(_, b)| dt < b) {
+                        best = Some((eph, dt));
+                    }
+                }
+                // an unhealthy set in its fit interval is the most telling reason
+                Err(EphemerisIssue::Unhealthy) => issue = EphemerisIssue::Unhealthy,
+                Err(e) if issue == EphemerisIssue::NoEphemeris => issue = e,
+                Err(_) => {}
+            }
+        }
+        best.map(|(e, _)| e).ok_or(issue)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gnss::constants::C_MPS;
+
+    /// A typical GPS orbit (values of the order broadcast in 2005).
+    pub(crate) fn sample() -> GpsEphemeris {
+        GpsEphemeris {
+            prn: 5,
+            week: 1316,
+            toe_s: 518_400.0,
+            toc_s: 518_400.0,
+            af0_s: 1.0e-4,
+            af1_s_per_s: 1.0e-12,
+            af2_s_per_s2: 0.0,
+            tgd_s: -5.0e-9,
+            iode: 10,
+            iodc: 10,
+            sqrt_a_sqrtm: 5153.6,
+            e: 0.012,
+            m0_rad: 1.0,
+            delta_n_radps: 4.5e-9,
+            omega0_rad: -2.0,
+            i0_rad: 0.96,
+            omega_rad: 0.5,
+            omega_dot_radps: -8.0e-9,
+            idot_radps: 1.0e-10,
+            cuc_rad: 1.0e-6,
+            cus_rad: 5.0e-6,
+            crc_m: 250.0,
+            crs_m: 20.0,
+            cic_rad: 1.0e-7,
+            cis_rad: -1.0e-7,
+            ura_m: 2.4,
+            health: 0,
+            fit_interval_h: 4.0,
+        }
+    }
+
+    #[test]
+    fn orbit_radius_and_period() {
+        let eph = sample();
+        let t0 = eph.toe();
+        let r = eph.position_ecef_m(&t0).norm();
+        let a = eph.sqrt_a_sqrtm.powi(2);
+        assert!((r - a).abs() < a * eph.e + 1000.0, "radius {r}");
+        // Inertial period 2 pi sqrt(a^3/mu) = 43082 s: the ECEF point repeats after one
+        // sidereal day (two orbits), ignoring the perturbations (a few km).
+        let p = 2.0 * GPS_PI_TEST * (a.powi(3) / MU_M3PS2).sqrt();
+        assert!((p - 43_082.0).abs() < 10.0, "period {p}");
+    }
+    const GPS_PI_TEST: f64 = crate::gnss::constants::GPS_PI;
+
+    #[test]
+    fn relativistic_term_equals_minus_2_r_dot_v_over_c2() {
+        // IS-GPS-200 20.3.3.3.3.1: dt_r = F e sqrt(A) sin E = -2 r.v / c^2 (inertial).
+        let mut eph = sample();
+        eph.af0_s = 0.0;
+        eph.af1_s_per_s = 0.0;
+        eph.tgd_s = 0.0;
+        // an inertial-frame trajectory: undo Earth rotation by setting Omega_e terms
+        let t = eph.toe().add_s(1234.0);
+        let h = 0.5;
+        let inertial = |tt: &GpsTime| {
+            let p = eph.position_ecef_m(tt);
+            let ang = OMEGA_E_RADPS * (tt.diff_s(&eph.toe()) + eph.toe_s);
+            let (s, c) = ang.sin_cos();
+            Vector3::new(c * p.x - s * p.y, s * p.x + c * p.y, p.z)
+        };
+        let v = (inertial(&t.add_s(h)) - inertial(&t.add_s(-h))) / (2.0 * h);
+        let expected = -2.0 * inertial(&t).dot(&v) / (C_MPS * C_MPS);
+        let got = eph.clock_s(&t);
+        assert!((got - expected).abs() < 1e-11, "{got} vs {expected}");
+        assert!(got.abs() > 1e-9, "term should be nanoseconds: {got}");
+    }
+
+    #[test]
+    fn clock_polynomial_and_tgd() {
+        let eph = sample();
+        let t = eph.toc().add_s(100.0);
+        let poly = eph.clock_poly_s(&t);
+        assert!((poly - (1.0e-4 + 1.0e-10)).abs() < 1e-18);
+        // TGD is subtracted for L1 C/A users.
+        let mut e2 = eph;
+        e2.tgd_s = 0.0;
+        assert!((eph.clock_s(&t) - e2.clock_s(&t) - 5.0e-9).abs() < 1e-18);
+    }
+
+    #[test]
+    fn week_crossover() {
+        let mut eph = sample();
+        eph.toe_s = 0.0;
+        eph.toc_s = 0.0;
+        eph.week = 1317;
+        // one hour before toe lies in the previous week
+        let t = GpsTime::new(1316, 604_800.0 - 3600.0);
+        assert!(eph.check_at(&t).is_ok());
+        assert!((wrap_week(604_800.0 - 3600.0 - 0.0) + 3600.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn store_selects_nearest_usable() {
+        let mut store = NavStore::new();
+        let mut a = sample();
+        let mut b = sample();
+        b.toe_s += 7200.0;
+        b.iode = 11;
+        a.health = 0;
+        store.insert(a);
+        store.insert(b);
+        store.insert(a); // duplicate replaced, not added
+        assert_eq!(store.len(), 2);
+        let t = a.toe().add_s(5000.0);
+        assert_eq!(store.select(5, &t).unwrap().iode, 11);
+        assert_eq!(store.select(6, &t).unwrap_err(), EphemerisIssue::NoEphemeris);
+        assert_eq!(
+            store.select(5, &a.toe().add_s(-30_000.0)).unwrap_err(),
+            EphemerisIssue::OutsideFit
+        );
+        let mut sick = sample();
+        sick.prn = 7;
+        sick.health = 1;
+        store.insert(sick);
+        assert_eq!(store.select(7, &sick.toe()).unwrap_err(), EphemerisIssue::Unhealthy);
+        a.prn = 0;
+        assert!(!store.insert(a));
+    }
+
+    #[test]
+    fn transmit_time_state() {
+        let eph = sample();
+        let t_rx = eph.toe().add_s(600.0);
+        let pr = 22_000_000.0;
+        let s = eph.state_at_transmit(&t_rx, pr);
+        let t = t_rx.add_s(-pr / C_MPS - s.clock_s);
+        // one Kepler solve: the orbit is taken within 100 ns of t (see state_at_transmit)
+        assert!((eph.position_ecef_m(&t) - s.pos_ecef_m).norm() < 1e-3);
+        assert!((eph.clock_s(&t) - s.clock_s).abs() < 1e-15);
+    }
+}

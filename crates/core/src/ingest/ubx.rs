@@ -1,0 +1,293 @@
+//! u-blox UBX byte stream -> [`IngestEvent`]s, sans-IO: `push` bytes, collect events.
+//!
+//! Framing, checksums and resynchronisation are the `ublox` crate's (0.10). What
+//! it lacks is patched here, in one place: RAWX `sigId` (byte 22 of each
+//! measurement, `reserved2` in the crate) is read to keep GPS L1 C/A only;
+//! `numMeas` is checked against the payload; SFRBX words go to our own LNAV
+//! decoder (the crate's `interpret()` skips parity). Only the messages we use
+//! are touched: whole packets are never formatted with `{:?}` (some of the
+//! crate's accessors panic on fuzzed frames).
+
+use arrayvec::ArrayVec;
+use ublox::proto23::{PacketRef, Proto23};
+use ublox::{Parser, ParserError, UbxPacket};
+
+use crate::gnss::constants::MAX_GPS_PRN;
+use crate::gnss::lnav::{LnavDecoder, LnavOutput};
+use crate::gnss::time::GpsTime;
+use crate::obs::{EpochObs, IngestEvent, ReceiverClock, ReceiverFix, SatObs};
+
+use crate::ubx::{
+    GNSS_GPS, NAV_CLOCK, NAV_PVT, OVERHEAD, RAWX_HEADER_LEN, RAWX_MEAS_LEN, REC_CLK_RESET, REC_LEAP_VALID, RXM_RAWX,
+    RXM_SFRBX, SIG_GPS_L1CA, SYNC, TRK_CP_VALID, TRK_PR_VALID,
+};
+
+/// NAV-PVT flags bit 0: gnssFixOK.
+const PVT_FIX_OK: u8 = 0x01;
+
+/// What the decoder skipped, by kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct UbxCounts {
+    pub bytes_in: u64,
+    /// Bytes outside valid UBX frames: NMEA sentences, comment lines, garbage and
+    /// the remains of corrupted frames.
+    pub non_ubx_bytes: u64,
+    pub frames: u64,
+    pub bad_checksum: u64,
+    /// Frames of a message we decode whose length or contents are invalid.
+    pub bad_length: u64,
+    /// Bytes of an incomplete frame at the end of the stream.
+    pub truncated_bytes: u64,
+    pub rawx: u64,
+    /// RAWX epochs without valid GPS time (cold start: week 0).
+    pub rawx_no_time: u64,
+    pub sfrbx_gps: u64,
+    /// GPS subframes rejected by the LNAV decoder (parity, preamble, ...).
+    pub lnav_rejected: u64,
+    /// GPS subframes received before the GPS week was known and beyond what is
+    /// kept for then (EARLY_SUBFRAMES).
+    pub lnav_no_week: u64,
+    pub nav_pvt: u64,
+    pub nav_clock: u64,
+    /// Valid frames of messages we do not use.
+    pub other_messages: u64,
+}
+
+/// Streaming UBX decoder.
+pub struct UbxDecoder {
+    parser: Parser<Vec<u8>, Proto23>,
+    lnav: LnavDecoder,
+    counts: UbxCounts,
+    framed_bytes: u64,
+    week: Option<u32>,
+    early: Early,
+    /// The last bytes of the stream: what the parser still holds is a suffix of
+    /// them, rescanned at the end (a stale header must not hide the frames after it).
+    tail: Vec<u8>,
+}
+
+/// Subframes heard before the first RAWX gave the week (a cold start, or a log that
+/// begins with SFRBX): kept and decoded once the week is known. 10 subframes x 32 PRNs.
+const EARLY_SUBFRAMES: usize = 320;
+type Early = Vec<(u8, ArrayVec<u32, 16>)>;
+
+/// Longest frame the parser waits for: payload limit + framing.
+const MAX_FRAME: usize = <Proto23 as ublox::UbxProtocol>::MAX_PAYLOAD_LEN as usize + OVERHEAD;
+
+impl Default for UbxDecoder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl UbxDecoder {
+    pub fn new() -> Self {
+        UbxDecoder {
+            parser: ublox::ParserBuilder::new().with_protocol::<Proto23>().with_vec_buffer(),
+            lnav: LnavDecoder::new(),
+            counts: UbxCounts::default(),
+            framed_bytes: 0,
+            week: None,
+            early: Vec::new(),
+            tail: Vec::new(),
+        }
+    }
+
+    /// Decode `bytes`, appending what they complete to `out`.
+    pub fn push(&mut self, bytes: &[u8], out: &mut Vec<IngestEvent>) {
+        self.counts.bytes_in += bytes.len() as u64;
+        self.tail.extend_from_slice(bytes);
+        if self.tail.len() > 4 * MAX_FRAME {
+            self.tail.drain(..self.tail.len() - MAX_FRAME);
+        }
+        self.feed(bytes, out);
+    }
+
+    fn feed(&mut self, bytes: &[u8], out: &mut Vec<IngestEvent>) {
+        let mut it = self.parser.consume_ubx(bytes);
+        let mut state = State {
+            counts: &mut self.counts,
+            lnav: &mut self.lnav,
+            week: &mut self.week,
+            early: &mut self.early,
+            framed: 0,
+        };
+        while let Some(item) = it.next() {
+            match item {
+                Ok(UbxPacket::Proto23(p)) => state.packet(&p, out),
+                Err(ParserError::InvalidChecksum { .. }) => state.counts.bad_checksum += 1,
+                Err(_) => state.counts.bad_length += 1,
+            }
+        }
+        let framed = state.framed;
+        drop(it);
+        self.framed_bytes += framed;
+        self.update_skipped();
+    }
+
+    /// End of stream. The parser may still be waiting on a header whose length runs
+    /// past the end: drop its sync bytes and rescan what follows, until what is left
+    /// is one incomplete frame (counted as truncated).
+    pub fn finish(&mut self, out: &mut Vec<IngestEvent>) {
+        loop {
+            let pending = self.parser.buffer_len();
+            let rest = self.tail.len().saturating_sub(pending);
+            let resync = self.tail[rest..].iter().skip(2).position(|&b| b == SYNC[0]);
+            let Some(skip) = resync.map(|p| p + 2) else { break };
+            let again = self.tail[rest + skip..].to_vec();
+            if !holds_a_frame(&again) {
+                break; // an honestly truncated last frame
+            }
+            self.parser = ublox::ParserBuilder::new().with_protocol::<Proto23>().with_vec_buffer();
+            self.feed(&again, out);
+            if self.parser.buffer_len() >= pending {
+                break;
+            }
+        }
+        self.counts.truncated_bytes = self.parser.buffer_len() as u64;
+        self.update_skipped();
+    }
+
+    fn update_skipped(&mut self) {
+        let pending = self.parser.buffer_len() as u64;
+        self.counts.non_ubx_bytes = self.counts.bytes_in.saturating_sub(self.framed_bytes + pending);
+    }
+
+    pub fn counts(&self) -> &UbxCounts {
+        &self.counts
+    }
+}
+
+/// The decoder's mutable parts, split from the parser the iterator borrows.
+struct State<'a> {
+    counts: &'a mut UbxCounts,
+    lnav: &'a mut LnavDecoder,
+    week: &'a mut Option<u32>,
+    early: &'a mut Early,
+    framed: u64,
+}
+
+impl State<'_> {
+    fn packet(&mut self, p: &PacketRef<'_>, out: &mut Vec<IngestEvent>) {
+        self.counts.frames += 1;
+        self.framed += p.payload_len() as u64 + OVERHEAD as u64;
+        match p {
+            PacketRef::RxmRawx(r) => self.rawx(r, out),
+            PacketRef::RxmSfrbx(s) => self.sfrbx(s, out),
+            PacketRef::NavPvt(n) => {
+                self.counts.nav_pvt += 1;
+                if n.fix_type_raw() >= 2 && n.flags_raw() & PVT_FIX_OK != 0 {
+                    out.push(IngestEvent::ReceiverFix(ReceiverFix {
+                        tow_s: n.itow() as f64 * 1e-3,
+                        lat_deg: n.latitude(),
+                        lon_deg: n.longitude(),
+                        height_m: n.height_above_ellipsoid(),
+                        fix_type: n.fix_type_raw(),
+                    }));
+                }
+            }
+            PacketRef::NavClock(c) => {
+                self.counts.nav_clock += 1;
+                out.push(IngestEvent::ReceiverClock(ReceiverClock {
+                    tow_s: c.itow(),
+                    bias_s: c.clk_bias(),
+                    drift_s_per_s: c.clk_drift(),
+                }));
+            }
+            PacketRef::Unknown(u) if is_ours((u.class, u.msg_id)) => self.counts.bad_length += 1,
+            _ => self.counts.other_messages += 1,
+        }
+    }
+
+    fn rawx(&mut self, r: &ublox::rxm_rawx::RxmRawxRef<'_>, out: &mut Vec<IngestEvent>) {
+        self.counts.rawx += 1;
+        let bytes = r.as_bytes();
+        if bytes.len() != RAWX_HEADER_LEN + RAWX_MEAS_LEN * r.num_meas() as usize {
+            self.counts.bad_length += 1;
+            return;
+        }
+        let tow = r.rcv_tow();
+        if r.week() == 0 || !tow.is_finite() || !(0.0..604_800.0).contains(&tow) {
+            self.counts.rawx_no_time += 1;
+            return;
+        }
+        let week = r.week() as u32;
+        *self.week = Some(week);
+        for (prn, words) in std::mem::take(self.early) {
+            self.decode_lnav(prn, &words, week, out);
+        }
+        let rec = r.rec_stat_raw();
+        let mut epoch = EpochObs {
+            time: GpsTime::new(r.week() as u32, tow),
+            leap_s: (rec & REC_LEAP_VALID != 0).then_some(r.leap_s() as i32),
+            clock_reset: rec & REC_CLK_RESET != 0,
+            sats: ArrayVec::new(),
+        };
+        for m in r.measurements() {
+            let trk = m.trk_stat_raw();
+            let is_l1ca = m.gnss_id() == GNSS_GPS && m.reserved2() == SIG_GPS_L1CA;
+            if !is_l1ca || trk & TRK_PR_VALID == 0 || !(1..=MAX_GPS_PRN).contains(&m.sv_id()) {
+                continue;
+            }
+            if epoch.sats.iter().any(|s| s.prn == m.sv_id()) || epoch.sats.is_full() {
+                continue;
+            }
+            epoch.sats.push(SatObs {
+                prn: m.sv_id(),
+                pseudorange_m: m.pr_mes(),
+                carrier_cycles: (trk & TRK_CP_VALID != 0).then_some(m.cp_mes()),
+                doppler_hz: Some(m.do_mes() as f64),
+                cno_dbhz: m.cno() as f64,
+                // prStdev: 0.01 m * 2^n (u-blox interface description)
+                pr_sigma_m: Some(0.01 * f64::from(1u32 << (m.pr_stdev_raw() & 0x0f))),
+                lock_time_s: Some(m.lock_time() as f64 * 1e-3),
+            });
+        }
+        out.push(IngestEvent::Observations(epoch));
+    }
+
+    fn sfrbx(&mut self, s: &ublox::rxm_sfrbx::RxmSfrbxRef<'_>, out: &mut Vec<IngestEvent>) {
+        // sigId (byte 2, `reserved1` in the crate): L2C/L5 frames carry CNAV, not LNAV
+        if s.gnss_id() != GNSS_GPS || s.reserved1() != SIG_GPS_L1CA {
+            return;
+        }
+        self.counts.sfrbx_gps += 1;
+        let words: ArrayVec<u32, 16> = s.dwrd().take(16).collect();
+        match *self.week {
+            Some(week) => self.decode_lnav(s.sv_id(), &words, week, out),
+            None if self.early.len() < EARLY_SUBFRAMES => self.early.push((s.sv_id(), words)),
+            None => self.counts.lnav_no_week += 1,
+        }
+    }
+
+    fn decode_lnav(&mut self, prn: u8, words: &[u32], week: u32, out: &mut Vec<IngestEvent>) {
+        match self.lnav.push(prn, words, week) {
+            Ok(Some(LnavOutput::Ephemeris(e))) => out.push(IngestEvent::Ephemeris(e)),
+            Ok(Some(LnavOutput::IonoUtc(k, u))) => {
+                out.push(IngestEvent::Iono(k));
+                out.push(IngestEvent::Utc(u));
+            }
+            Ok(None) => {}
+            Err(e) => {
+                self.counts.lnav_rejected += 1;
+                tracing::debug!(prn, error = %e, "LNAV subframe rejected");
+            }
+        }
+    }
+}
+
+/// Whether `bytes` contain at least one complete frame with a valid checksum.
+fn holds_a_frame(bytes: &[u8]) -> bool {
+    let mut p = ublox::ParserBuilder::new().with_protocol::<Proto23>().with_vec_buffer();
+    let mut it = p.consume_ubx(bytes);
+    while let Some(item) = it.next() {
+        if item.is_ok() {
+            return true;
+        }
+    }
+    false
+}
+
+fn is_ours(id: (u8, u8)) -> bool {
+    [RXM_RAWX, RXM_SFRBX, NAV_PVT, NAV_CLOCK].contains(&id)
+}

@@ -1,0 +1,543 @@
+//! The filter: ECEF position plus the paper's four-state receiver clock
+//! [b_s, d_s, b_d, d_d] (shared/design/clock-model.md), and one more state for
+//! the common mode of the pseudorange errors that persist for minutes. Position
+//! has no dynamic model by default (`snapshot`: it is re-estimated every epoch),
+//! so the clock alone carries information across epochs: it enters each epoch's
+//! fix as one more row (the predicted clock and its variance, `wls::Prior`), and
+//! the fix's rows then update the filter. Static sizes, scalar Joseph-form
+//! updates: no allocation and a covariance that stays symmetric and positive
+//! definite.
+//!
+//! Why the eighth state: orbit, atmosphere and multipath errors persist for
+//! minutes, and what they share moves every satellite's pseudorange alike, as a
+//! clock would. Taken as white, a filter averages them away and trusts its clock
+//! too much; deflating each epoch's information instead (1 + 2T/dt) trusts it too
+//! little on short horizons. A first-order Gauss-Markov state with correlation
+//! time T (state augmentation, the textbook treatment of time-correlated
+//! measurement noise: Brown & Hwang, Introduction to Random Signals and Applied
+//! Kalman Filtering) separates the two by their dynamics: the clock follows its
+//! power-law noise, the common-mode error decorrelates over T. Measured on the
+//! shipped sessions: clock prediction coverage 95.0-97.6% at 1-300 s (deflation:
+//! 98-100% at 1-60 s).
+
+use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector4};
+use serde::{Deserialize, Serialize};
+
+use super::clock::ClockModel;
+use super::wls::{Prior, WlsFix};
+use crate::gnss::constants::C_MPS;
+use crate::gnss::time::GpsTime;
+
+/// State dimension: position (3) + clock (4) + common-mode pseudorange error (1).
+pub const NX: usize = 8;
+pub type State = SVector<f64, NX>;
+pub type Cov = SMatrix<f64, NX, NX>;
+/// Indices of the clock states.
+const BS: usize = 3;
+const DS: usize = 4;
+const BD: usize = 5;
+const DD: usize = 6;
+/// The common-mode pseudorange error, m (Gauss-Markov).
+const CM: usize = 7;
+/// One millisecond of receiver clock, m (u-blox receivers step by whole ms).
+pub const MS_M: f64 = C_MPS * 1e-3;
+/// Position variance that stands for "unknown" in snapshot mode, m^2.
+const UNKNOWN_POS_VAR_M2: f64 = 1e10;
+/// An interval this much longer than the usual one is a gap: coast across it.
+const GAP_FACTOR: f64 = 1.5;
+/// Variance of the common-mode state when errors are white (never observed), m^2:
+/// positive only to keep the covariance definite.
+const UNUSED_STATE_VAR_M2: f64 = 1e-6;
+
+/// How position evolves between epochs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PositionModel {
+    /// Re-estimated from scratch every epoch (the paper's design).
+    Snapshot,
+    /// Random walk with `random_walk_m_per_sqrt_s`.
+    RandomWalk,
+    /// Does not move.
+    Static,
+}
+
+impl PositionModel {
+    /// Every model with its name (as in the config file) and what it means.
+    pub const ALL: [(PositionModel, &'static str, &'static str); 3] = [
+        (
+            PositionModel::Snapshot,
+            "snapshot",
+            "re-estimated from scratch every epoch (the paper's design)",
+        ),
+        (
+            PositionModel::RandomWalk,
+            "random-walk",
+            "a random walk with filter.random_walk_m_per_sqrt_s",
+        ),
+        (PositionModel::Static, "static", "does not move"),
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        Self::ALL.iter().find(|(m, _, _)| *m == self).map_or("", |(_, n, _)| n)
+    }
+}
+
+impl std::str::FromStr for PositionModel {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL
+            .iter()
+            .find(|(_, n, _)| *n == s)
+            .map(|(m, _, _)| *m)
+            .ok_or_else(|| {
+                let names: Vec<_> = Self::ALL.iter().map(|(_, n, _)| *n).collect();
+                format!("unknown position model {s:?} (expected {})", names.join(", "))
+            })
+    }
+}
+
+/// Filter settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FilterConfig {
+    /// The receiver oscillator: a preset name (config/oscillators/), a preset file
+    /// (e.g. from `coastnav calibrate`), or "none" for snapshot positioning only.
+    pub oscillator: String,
+    pub position_model: PositionModel,
+    pub random_walk_m_per_sqrt_s: f64,
+    /// A common-mode innovation within this of a whole number of milliseconds is a
+    /// receiver clock jump, m (position error and prediction error are far smaller).
+    pub jump_tolerance_m: f64,
+    /// A common-mode innovation beyond this many predicted sigmas (and not a jump),
+    /// or a clock row whose normalised residual in the aided fix exceeds it, is a
+    /// clock anomaly: the clock states are re-initialised.
+    pub anomaly_sigmas: f64,
+    /// Correlation time of the pseudorange errors, s (0: white). Errors that persist
+    /// for minutes (multipath, residual atmosphere, orbit) are carried as a
+    /// Gauss-Markov common-mode state with this time constant, so that the clock is
+    /// not credited with averaging them away.
+    pub error_correlation_s: f64,
+    /// The share of each pseudorange's error variance that is white from one epoch
+    /// to the next (receiver tracking noise); the rest is correlated. Only used when
+    /// `error_correlation_s` > 0.
+    pub white_error_fraction: f64,
+}
+
+impl Default for FilterConfig {
+    fn default() -> Self {
+        FilterConfig {
+            // conservative: an unknown receiver's clock is trusted no more than a warming TCXO's
+            oscillator: "tcxo-unknown".into(),
+            position_model: PositionModel::Snapshot,
+            random_walk_m_per_sqrt_s: 1.0,
+            jump_tolerance_m: 3000.0,
+            anomaly_sigmas: 6.0,
+            error_correlation_s: 300.0,
+            // tracking noise (0.36 m, DO-229) against a 1.5-3 m single-frequency budget
+            white_error_fraction: 0.1,
+        }
+    }
+}
+
+/// How the filter takes pseudorange errors that persist over epochs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ErrorTreatment {
+    /// Independent from epoch to epoch.
+    White,
+    /// Snapshot position: what the correlated errors share moves the clock, and the
+    /// common-mode state carries it; the rest goes into the re-estimated position.
+    CommonMode { correlated_share: f64 },
+    /// A position model: per-satellite correlated errors would accumulate in the
+    /// position too (there are no per-satellite states), so each epoch's information
+    /// is deflated by 1 + 2T/dt, the effective number of independent samples over a
+    /// correlation time (Bayley & Hammersley 1946).
+    Deflated { correlation_s: f64 },
+}
+
+impl ErrorTreatment {
+    /// (scale of each row's variance, the row's coefficient on the common-mode state)
+    /// for an update `dt_s` after the last.
+    fn row_weighting(self, dt_s: f64) -> (f64, f64) {
+        match self {
+            ErrorTreatment::White => (1.0, 0.0),
+            ErrorTreatment::CommonMode { correlated_share } => (1.0 - correlated_share, 1.0),
+            ErrorTreatment::Deflated { correlation_s } => (1.0 + 2.0 * correlation_s / dt_s, 0.0),
+        }
+    }
+}
+
+/// The predicted state at an epoch, before its update.
+#[derive(Debug, Clone, Copy)]
+pub struct Prediction {
+    pub t: GpsTime,
+    pub x: State,
+    pub p: Cov,
+    /// The clock block [b_s, d_s, b_d, d_d] as the epoch's solve may take it (see
+    /// [`ClockFilter::prior`]).
+    pub prior_p: Matrix4<f64>,
+}
+
+impl Prediction {
+    /// The receiver clock, b_s + b_d (m), and its variance.
+    pub fn clock_m(&self) -> (f64, f64) {
+        combination(&self.x, &self.p, &[BS, BD])
+    }
+
+    /// The clock the pseudoranges will show: the receiver clock plus the common
+    /// mode of their correlated errors, b_s + b_d + e_cm (m), and its variance.
+    pub fn seen_clock_m(&self) -> (f64, f64) {
+        combination(&self.x, &self.p, &[BS, BD, CM])
+    }
+}
+
+/// Sum of some states, and its variance.
+fn combination(x: &State, p: &Cov, idx: &[usize]) -> (f64, f64) {
+    let mean = idx.iter().map(|&i| x[i]).sum();
+    let var = idx.iter().flat_map(|&i| idx.iter().map(move |&j| p[(i, j)])).sum();
+    (mean, var)
+}
+
+/// What the filter reports about the clock at an epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ClockState {
+    pub bias_m: f64,
+    pub bias_sigma_m: f64,
+    pub drift_mps: f64,
+    pub drift_sigma_mps: f64,
+    /// Before this epoch's update.
+    pub predicted_bias_m: f64,
+    pub predicted_sigma_m: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct ClockFilter {
+    model: ClockModel,
+    cfg: FilterConfig,
+    /// State and covariance after the last update, at time `t`.
+    x: State,
+    p: Cov,
+    t: Option<GpsTime>,
+    /// The usual interval between updates, s.
+    interval_s: Option<f64>,
+    /// Stationary variance of the common-mode error, m^2: the correlated share of
+    /// the last snapshot clock variance.
+    cm_var_m2: f64,
+    /// The clock block's covariance from deflated information (see `prior`).
+    prior_p: Matrix4<f64>,
+}
+
+impl ClockFilter {
+    pub fn new(model: ClockModel, cfg: FilterConfig) -> Self {
+        ClockFilter {
+            model,
+            cfg,
+            x: State::zeros(),
+            p: Cov::identity(),
+            t: None,
+            interval_s: None,
+            cm_var_m2: 0.0,
+            prior_p: Matrix4::identity(),
+        }
+    }
+
+    /// How the filter takes the pseudorange errors' correlation over time.
+    fn errors(&self) -> ErrorTreatment {
+        let tau = self.cfg.error_correlation_s;
+        if tau <= 0.0 {
+            ErrorTreatment::White
+        } else if self.cfg.position_model == PositionModel::Snapshot {
+            ErrorTreatment::CommonMode {
+                correlated_share: 1.0 - self.cfg.white_error_fraction,
+            }
+        } else {
+            ErrorTreatment::Deflated { correlation_s: tau }
+        }
+    }
+
+    /// The correlated share of a pseudorange or clock variance that the common-mode
+    /// state carries.
+    fn correlated_share(&self) -> f64 {
+        match self.errors() {
+            ErrorTreatment::CommonMode { correlated_share } => correlated_share,
+            _ => 0.0,
+        }
+    }
+
+    pub fn config(&self) -> &FilterConfig {
+        &self.cfg
+    }
+
+    pub fn is_initialised(&self) -> bool {
+        self.t.is_some()
+    }
+
+    /// Start (or restart) from a snapshot fix: the whole clock in the deterministic
+    /// bias, the stochastic pair at zero with no uncertainty yet, the common-mode
+    /// error at zero with its correlated share of the fix's clock variance.
+    pub fn init(&mut self, fix: &WlsFix, t: GpsTime) {
+        self.init_with_drift(fix, t, 0.0, 0.0);
+    }
+
+    /// Restart after an anomaly, with what the anomaly showed of the drift (m/s):
+    /// its value and a sigma at least the oscillator class's.
+    pub fn init_with_drift(&mut self, fix: &WlsFix, t: GpsTime, drift_mps: f64, drift_sigma_mps: f64) {
+        let mut x = State::zeros();
+        x.fixed_rows_mut::<3>(0).copy_from(&fix.ecef_m);
+        x[BD] = fix.clock_bias_m;
+        let mut p = Cov::zeros();
+        p.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&fix.cov.fixed_view::<3, 3>(0, 0));
+        let mut det = self.model.deterministic_prior(fix.cov[(3, 3)].max(0.0).sqrt());
+        det[(1, 1)] = det[(1, 1)].max(drift_sigma_mps * drift_sigma_mps);
+        p.fixed_view_mut::<2, 2>(BD, BD).copy_from(&det);
+        x[DD] = drift_mps;
+        // tiny but positive: keeps the covariance definite before the first predict
+        p[(BS, BS)] = 1e-6;
+        p[(DS, DS)] = 1e-8;
+        self.prior_p = p.fixed_view::<4, 4>(BS, BS).into_owned();
+        // the fix's clock error is the receiver clock's estimate error; its correlated
+        // share is also (minus) the common-mode error's: cov(b_d, e_cm) = -var(e_cm)
+        let cm_var = self.correlated_share() * fix.cov[(3, 3)].max(0.0);
+        self.cm_var_m2 = cm_var;
+        p[(CM, CM)] = cm_var.max(UNUSED_STATE_VAR_M2);
+        p[(BD, CM)] = -cm_var;
+        p[(CM, BD)] = -cm_var;
+        self.x = x;
+        self.p = p;
+        self.t = Some(t);
+        self.interval_s = None;
+    }
+
+    /// Predict from the last update to `t` (one step over the whole interval: across
+    /// a gap the stochastic clock takes the coasting covariance).
+    pub fn predict(&self, t: &GpsTime) -> Option<Prediction> {
+        let t_u = self.t?;
+        let dt = t.diff_s(&t_u).max(0.0);
+        let mut f = Cov::identity();
+        let f2 = ClockModel::transition(dt);
+        f.fixed_view_mut::<2, 2>(BS, BS).copy_from(&f2);
+        f.fixed_view_mut::<2, 2>(BD, BD).copy_from(&f2);
+        let mut q = Cov::zeros();
+        let gap = self.interval_s.is_some_and(|i| dt > GAP_FACTOR * i);
+        let q_clock: Matrix2<f64> = if gap {
+            self.model.coasting_covariance(dt)
+        } else {
+            self.model.process_noise(dt)
+        };
+        q.fixed_view_mut::<2, 2>(BS, BS).copy_from(&q_clock);
+        // Gauss-Markov, exact over any interval: phi = exp(-dt/T), q = (1 - phi^2) var
+        let phi = match self.errors() {
+            ErrorTreatment::CommonMode { .. } => (-dt / self.cfg.error_correlation_s).exp(),
+            _ => 1.0,
+        };
+        f[(CM, CM)] = phi;
+        q[(CM, CM)] = (1.0 - phi * phi) * self.cm_var_m2;
+        if self.cfg.position_model == PositionModel::RandomWalk {
+            let v = self.cfg.random_walk_m_per_sqrt_s.powi(2) * dt;
+            q.fixed_view_mut::<3, 3>(0, 0)
+                .copy_from(&(nalgebra::Matrix3::identity() * v));
+        }
+        let mut p = f * self.p * f.transpose() + q;
+        if self.cfg.position_model == PositionModel::Snapshot {
+            forget_position(&mut p);
+        }
+        let (f4, q4) = (f.fixed_view::<4, 4>(BS, BS), q.fixed_view::<4, 4>(BS, BS));
+        let prior_p = f4 * self.prior_p * f4.transpose() + q4;
+        Some(Prediction {
+            t: *t,
+            x: f * self.x,
+            p: symmetric(p),
+            prior_p: (prior_p + prior_p.transpose()) * 0.5,
+        })
+    }
+
+    /// The prior this prediction gives the epoch's solve: the receiver clock alone,
+    /// or the clock and the position when position has a model. The receiver clock,
+    /// not the clock the pseudoranges will show: the solve weighs each satellite with
+    /// its whole error (correlated share included) as independent of the prior, and
+    /// a prior carrying the last epochs' common-mode error would not be (measured:
+    /// NEES 28 instead of 4 on static-csac). Nor is the receiver clock's estimate
+    /// where the clock cannot be told from that error (a TCXO wanders as fast as the
+    /// errors decorrelate: its prior would share this epoch's error, and the solve
+    /// would count it twice). So the variance the solve gets is the one of deflated
+    /// information (1 + 2T/dt), carried beside the common-mode filter: what it says
+    /// of the clock is independent of this epoch's errors, at the price of being
+    /// conservative (measured: TCXO-aided availability 99.6% with the common-mode
+    /// variance, 97.1% deflated, 96.9% snapshot).
+    pub fn prior(&self, pred: &Prediction) -> Prior {
+        let (clock_m, mut var) = pred.clock_m();
+        if matches!(self.errors(), ErrorTreatment::CommonMode { .. }) {
+            var = total_clock_var(&pred.prior_p);
+        }
+        if self.cfg.position_model == PositionModel::Snapshot {
+            return Prior::clock(clock_m, var);
+        }
+        // covariance of [x, y, z, b_s + b_d] from the 7-state
+        let m = measurement_map();
+        let cov4 = m * pred.p * m.transpose();
+        let info = cov4.try_inverse().unwrap_or_else(|| {
+            let mut only_clock = nalgebra::Matrix4::zeros();
+            only_clock[(3, 3)] = 1.0 / var;
+            only_clock
+        });
+        let mean = Vector4::new(pred.x[0], pred.x[1], pred.x[2], clock_m);
+        Prior { mean, info, rows: 4 }
+    }
+
+    /// Update with the epoch's clock-aided fix: each satellite row in turn, scalar
+    /// Joseph form, linearised at the fix.
+    pub fn update(&mut self, pred: &Prediction, fix: &WlsFix) {
+        let mut x = pred.x;
+        let mut p = pred.p;
+        if self.cfg.position_model == PositionModel::Snapshot {
+            // unknown position: linearise at the fix, its prior variance "infinite"
+            x.fixed_rows_mut::<3>(0).copy_from(&fix.ecef_m);
+        }
+        let errors = self.errors();
+        let dt = pred.t.diff_s(&self.t.unwrap_or(pred.t)).max(1e-3);
+        let (r_scale, h_cm) = errors.row_weighting(dt);
+        self.prior_p = pred.prior_p;
+        if let Some(v) = snapshot_clock_var_m2(fix) {
+            self.cm_var_m2 = self.correlated_share() * v;
+            let deflated = v * (1.0 + 2.0 * self.cfg.error_correlation_s / dt);
+            self.prior_p = deflated_update(&pred.prior_p, deflated);
+        }
+        for (row, resid) in fix.rows.iter().zip(&fix.residuals_m) {
+            let mut h = State::zeros();
+            h.fixed_rows_mut::<3>(0).copy_from(&(-row.los));
+            h[BS] = 1.0;
+            h[BD] = 1.0;
+            h[CM] = h_cm;
+            // innovation from the residual at the fix: y = r + h (x_fix - x)
+            let mut to_fix = State::zeros();
+            to_fix
+                .fixed_rows_mut::<3>(0)
+                .copy_from(&(fix.ecef_m - x.fixed_rows::<3>(0)));
+            to_fix[BD] = fix.clock_bias_m - (x[BS] + x[BD] + h[CM] * x[CM]);
+            let y = resid + h.dot(&to_fix);
+            let r = row.sigma_m * row.sigma_m * r_scale;
+            let ph = p * h;
+            let s = h.dot(&ph) + r;
+            let k = ph / s;
+            x += k * y;
+            let i_kh = Cov::identity() - k * h.transpose();
+            p = symmetric(i_kh * p * i_kh.transpose() + k * k.transpose() * r);
+        }
+        self.interval_s = Some(pred.t.diff_s(&self.t.unwrap_or(pred.t)))
+            .filter(|d| *d > 0.0)
+            .or(self.interval_s);
+        if let Some(i) = self.interval_s {
+            // the drift state averages flicker over one epoch (see ClockModel::coasting_covariance)
+            self.model = self.model.with_drift_averaging_s(i);
+        }
+        self.x = x;
+        self.p = p;
+        self.t = Some(pred.t);
+    }
+
+    /// A receiver clock step of `k` whole milliseconds: moves the deterministic bias
+    /// by exactly that, nothing else changes.
+    pub fn apply_jump(&mut self, k_ms: i64, pred: &mut Prediction) {
+        let step = k_ms as f64 * MS_M;
+        self.x[BD] += step;
+        pred.x[BD] += step;
+    }
+
+    /// The clock as reported after the epoch (`pred` is this epoch's prediction).
+    pub fn clock_state(&self, pred: &Prediction) -> ClockState {
+        clock_state_of(&self.x, &self.p, pred)
+    }
+
+    /// Time of the last update.
+    pub fn time(&self) -> Option<GpsTime> {
+        self.t
+    }
+
+    /// Covariance after the last update (tests check it stays definite).
+    pub fn covariance(&self) -> &Cov {
+        &self.p
+    }
+
+    pub fn state(&self) -> &State {
+        &self.x
+    }
+}
+
+/// The total clock (b_s + b_d) and drift (d_s + d_d) of a state, with the prediction.
+fn clock_state_of(x: &State, p: &Cov, pred: &Prediction) -> ClockState {
+    let (pb, pv) = pred.clock_m();
+    let (bias_m, bias_var) = combination(x, p, &[BS, BD]);
+    let (drift_mps, drift_var) = combination(x, p, &[DS, DD]);
+    ClockState {
+        bias_m,
+        bias_sigma_m: bias_var.max(0.0).sqrt(),
+        drift_mps,
+        drift_sigma_mps: drift_var.max(0.0).sqrt(),
+        predicted_bias_m: pb,
+        predicted_sigma_m: pv.max(0.0).sqrt(),
+    }
+}
+
+impl Prediction {
+    /// The clock of an epoch without an update: the prediction itself.
+    pub fn coasting_state(&self) -> ClockState {
+        clock_state_of(&self.x, &self.p, self)
+    }
+}
+
+/// [x, y, z, b_s + b_d] from the 7-state.
+fn measurement_map() -> SMatrix<f64, 4, NX> {
+    let mut m = SMatrix::<f64, 4, NX>::zeros();
+    m[(0, 0)] = 1.0;
+    m[(1, 1)] = 1.0;
+    m[(2, 2)] = 1.0;
+    m[(3, BS)] = 1.0;
+    m[(3, BD)] = 1.0;
+    m
+}
+
+/// b_s + b_d's variance from the clock block.
+fn total_clock_var(p: &Matrix4<f64>) -> f64 {
+    p[(0, 0)] + p[(2, 2)] + 2.0 * p[(0, 2)]
+}
+
+/// The clock block updated with a scalar measurement of b_s + b_d of variance r
+/// (Joseph form): what the epoch's rows give the clock with the position unknown.
+fn deflated_update(p: &Matrix4<f64>, r_m2: f64) -> Matrix4<f64> {
+    let h = Vector4::new(1.0, 0.0, 1.0, 0.0);
+    let ph = p * h;
+    let k = ph / (h.dot(&ph) + r_m2);
+    let i_kh = Matrix4::identity() - k * h.transpose();
+    let p = i_kh * p * i_kh.transpose() + k * k.transpose() * r_m2;
+    (p + p.transpose()) * 0.5
+}
+
+/// The clock variance of the epoch's satellites alone (snapshot weights), m^2:
+/// the scale of the common mode their errors can have. None with fewer than four.
+fn snapshot_clock_var_m2(fix: &WlsFix) -> Option<f64> {
+    let n: Matrix4<f64> = fix
+        .rows
+        .iter()
+        .map(|r| {
+            let g = Vector4::new(-r.los.x, -r.los.y, -r.los.z, 1.0);
+            g * g.transpose() / (r.sigma_m * r.sigma_m)
+        })
+        .sum();
+    n.try_inverse().map(|c| c[(3, 3)]).filter(|v| v.is_finite() && *v > 0.0)
+}
+
+/// Snapshot mode: nothing is known of position before the satellites speak.
+fn forget_position(p: &mut Cov) {
+    for i in 0..3 {
+        for j in 0..NX {
+            p[(i, j)] = 0.0;
+            p[(j, i)] = 0.0;
+        }
+        p[(i, i)] = UNKNOWN_POS_VAR_M2;
+    }
+}
+
+fn symmetric(p: Cov) -> Cov {
+    (p + p.transpose()) * 0.5
+}

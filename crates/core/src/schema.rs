@@ -1,0 +1,288 @@
+//! The native output: one JSON object per epoch (schema in README.md, stable:
+//! fields are added, never renamed). Numbers are rounded to fixed precision so
+//! output is identical on every platform and diffs stay readable.
+
+use serde::Serialize;
+
+use crate::engine::{EpochOutcome, SatReport};
+use crate::gnss::constants::C_MPS;
+use crate::gnss::geodesy::Lla;
+use crate::integrity::raim::{Integrity, Suspect};
+use crate::nav::wls::Dop;
+use crate::obs::ReceiverFix;
+
+#[derive(Serialize)]
+pub struct Line<'a> {
+    pub time: Time,
+    pub fix: &'static str,
+    pub mode: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    #[serde(flatten)]
+    pub position: Option<Position>,
+    /// The receiver clock: the fix's, or the filter's (also while coasting).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub clock: Option<Clock>,
+    pub sats_used: usize,
+    pub integrity: IntegrityOut,
+    /// Snapshot RAIM of the same epoch, beside the clock-aided one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub integrity_snapshot: Option<IntegrityOut>,
+    pub sats: Vec<Sat>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub receiver_fix: Option<&'a ReceiverFix>,
+}
+
+#[derive(Serialize)]
+pub struct Time {
+    pub week: u32,
+    pub tow_s: f64,
+    pub utc: String,
+}
+
+#[derive(Serialize)]
+pub struct Position {
+    pub ecef_m: [f64; 3],
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub height_m: f64,
+    pub sigma_enu_m: [f64; 3],
+    pub dop: Dop,
+}
+
+#[derive(Serialize)]
+pub struct Clock {
+    pub bias_m: f64,
+    pub bias_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bias_sigma_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub drift_mps: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub drift_s_per_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub drift_sigma_mps: Option<f64>,
+    /// The filter's prediction before this epoch's update.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub predicted_bias_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub predicted_sigma_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub jump_ms: Option<i64>,
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub anomaly: bool,
+}
+
+#[derive(Serialize)]
+pub struct Sat {
+    pub prn: u8,
+    pub el_deg: Option<f64>,
+    pub az_deg: Option<f64>,
+    pub cno_dbhz: f64,
+    pub residual_m: Option<f64>,
+    pub used: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<&'static str>,
+}
+
+pub fn round(x: f64, decimals: i32) -> f64 {
+    let k = 10f64.powi(decimals);
+    (x * k).round() / k
+}
+
+fn sat(s: &SatReport) -> Sat {
+    Sat {
+        prn: s.prn,
+        el_deg: s.el_rad.map(|e| round(e.to_degrees(), 2)),
+        az_deg: s.az_rad.map(|a| round(a.to_degrees(), 2)),
+        cno_dbhz: round(s.cno_dbhz, 1),
+        residual_m: s.residual_m.map(|r| round(r, 3)),
+        used: s.unused.is_none(),
+        reason: s.unused.map(|u| u.as_str()),
+    }
+}
+
+/// Build the line of one epoch. `leap_s` is GPS - UTC for the `utc` field.
+pub fn line<'a>(out: &EpochOutcome, leap_s: i32, receiver_fix: Option<&'a ReceiverFix>) -> Line<'a> {
+    let position = out.fix.as_ref().ok().map(|f| {
+        let lla = Lla::from_ecef(&f.ecef_m);
+        let sd = |i: usize| round(f.cov_enu[(i, i)].max(0.0).sqrt(), 3);
+        let d = |x: f64| round(x, 3);
+        Position {
+            ecef_m: [round(f.ecef_m.x, 4), round(f.ecef_m.y, 4), round(f.ecef_m.z, 4)],
+            lat_deg: round(lla.lat_deg(), 9),
+            lon_deg: round(lla.lon_deg(), 9),
+            height_m: round(lla.height_m, 4),
+            sigma_enu_m: [sd(0), sd(1), sd(2)],
+            dop: Dop {
+                gdop: d(f.dop.gdop),
+                pdop: d(f.dop.pdop),
+                hdop: d(f.dop.hdop),
+                vdop: d(f.dop.vdop),
+                tdop: d(f.dop.tdop),
+            },
+        }
+    });
+    Line {
+        time: Time {
+            week: out.time.week,
+            tow_s: round(out.time.tow_s, 4),
+            utc: out.time.utc_rfc3339(leap_s),
+        },
+        fix: if position.is_some() { "3d" } else { "none" },
+        mode: out.mode.as_str(),
+        clock: clock(out),
+        reason: out.fix.as_ref().err().map(|e| e.to_string()),
+        sats_used: out.sats.iter().filter(|s| s.unused.is_none()).count(),
+        integrity: integrity(&out.integrity, &out.excluded, &out.held_out),
+        integrity_snapshot: out
+            .integrity_snapshot
+            .as_ref()
+            .map(|side| integrity(&side.integrity, &side.excluded, &[])),
+        sats: out.sats.iter().map(sat).collect(),
+        position,
+        receiver_fix,
+    }
+}
+
+/// RAIM of the epoch; `available: false` with the reason when nothing can be said.
+#[derive(Serialize)]
+pub struct IntegrityOut {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub method: Option<&'static str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rows: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dof: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub statistic: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub threshold: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fault_detected: Option<bool>,
+    /// The row most likely at fault: a PRN, or "clock".
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub suspect: Option<serde_json::Value>,
+    /// Rows excluded (this epoch, and satellites held out since): PRNs and/or "clock".
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub excluded: Vec<serde_json::Value>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hpl_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vpl_m: Option<f64>,
+    /// Protection-level method: "mhss" or "wraim".
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub protection: Option<&'static str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub emt_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma_acc_up_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hal_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub val_m: Option<f64>,
+    pub available: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<&'static str>,
+}
+
+pub fn suspect(s: &Suspect) -> serde_json::Value {
+    match s {
+        Suspect::Satellite(prn) => serde_json::Value::from(*prn),
+        Suspect::Clock => serde_json::Value::from("clock"),
+    }
+}
+
+pub fn integrity(i: &Integrity, excluded: &[Suspect], held_out: &[u8]) -> IntegrityOut {
+    let mut rows: Vec<serde_json::Value> = excluded.iter().map(suspect).collect();
+    let held = held_out.iter().filter(|p| !excluded.contains(&Suspect::Satellite(**p)));
+    rows.extend(held.map(|p| serde_json::Value::from(*p)));
+    match i {
+        Integrity::Unavailable(why) => IntegrityOut {
+            method: None,
+            rows: None,
+            dof: None,
+            statistic: None,
+            threshold: None,
+            fault_detected: None,
+            suspect: None,
+            excluded: rows,
+            hpl_m: None,
+            vpl_m: None,
+            protection: None,
+            emt_m: None,
+            sigma_acc_up_m: None,
+            hal_m: None,
+            val_m: None,
+            available: false,
+            reason: Some(why),
+        },
+        Integrity::Available(r) => IntegrityOut {
+            method: Some(if r.clock_aided {
+                "clock-aided RAIM"
+            } else {
+                "snapshot RAIM"
+            }),
+            rows: Some(r.rows),
+            dof: Some(r.dof),
+            statistic: Some(round(r.statistic, 3)),
+            threshold: Some(round(r.threshold, 3)),
+            // detected at this epoch, before any exclusion
+            fault_detected: Some(r.fault_detected || !excluded.is_empty()),
+            suspect: r.suspect.as_ref().map(suspect),
+            excluded: rows,
+            hpl_m: Some(round(r.hpl_m, 2)),
+            vpl_m: Some(round(r.vpl_m, 2)),
+            protection: Some(r.protection.as_str()),
+            emt_m: r.emt_m.map(|v| round(v, 2)),
+            sigma_acc_up_m: r.sigma_acc_up_m.map(|v| round(v, 3)),
+            hal_m: Some(r.hal_m),
+            val_m: Some(r.val_m),
+            available: r.available(),
+            reason: (!r.available()).then_some(if r.fault_detected {
+                "fault detected and not excluded"
+            } else {
+                "protection level above alert limit"
+            }),
+        },
+    }
+}
+
+fn clock(out: &EpochOutcome) -> Option<Clock> {
+    let s_of = |m: f64| round(m / C_MPS, 13);
+    match (&out.clock, &out.fix) {
+        (Some(c), _) => {
+            let st = &c.state;
+            Some(Clock {
+                bias_m: round(st.bias_m, 4),
+                bias_s: s_of(st.bias_m),
+                bias_sigma_m: Some(round(st.bias_sigma_m, 4)),
+                drift_mps: Some(round(st.drift_mps, 5)),
+                drift_s_per_s: Some(round(st.drift_mps / C_MPS, 16)),
+                drift_sigma_mps: Some(round(st.drift_sigma_mps, 5)),
+                predicted_bias_m: Some(round(st.predicted_bias_m, 4)),
+                predicted_sigma_m: Some(round(st.predicted_sigma_m, 4)),
+                jump_ms: c.jump_ms,
+                anomaly: c.anomaly,
+            })
+        }
+        (None, Ok(f)) => Some(Clock {
+            bias_m: round(f.clock_bias_m, 4),
+            bias_s: s_of(f.clock_bias_m),
+            bias_sigma_m: Some(round(f.cov[(3, 3)].max(0.0).sqrt(), 4)),
+            drift_mps: None,
+            drift_s_per_s: None,
+            drift_sigma_mps: None,
+            predicted_bias_m: None,
+            predicted_sigma_m: None,
+            jump_ms: None,
+            anomaly: false,
+        }),
+        (None, Err(_)) => None,
+    }
+}
+
+/// The JSON text of one epoch (no trailing newline).
+pub fn to_string(out: &EpochOutcome, leap_s: i32, receiver_fix: Option<&ReceiverFix>) -> String {
+    serde_json::to_string(&line(out, leap_s, receiver_fix)).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
+}

@@ -1,0 +1,76 @@
+//! The engine's own thread: the numeric core stays synchronous. It takes the
+//! source's events from a bounded channel, decodes the bytes, steps the session
+//! and hands each epoch's solution to the publisher (which never blocks).
+
+use std::sync::Arc;
+use std::thread::JoinHandle;
+
+use tokio::sync::mpsc;
+
+use crate::record::{self, SharedRecorder};
+use crate::serve::publisher::Publisher;
+use crate::source::SourceEvent;
+use coastnav_core::ingest::ubx::{UbxCounts, UbxDecoder};
+use coastnav_core::obs::IngestEvent;
+use coastnav_core::session::{Session, Solution};
+
+/// Start the engine. It returns the decoder's counts once the source has sent
+/// `End` or gone, after publishing the last epoch.
+pub fn spawn(
+    session: Session,
+    rx: mpsc::Receiver<SourceEvent>,
+    publisher: Arc<Publisher>,
+    recorder: Option<SharedRecorder>,
+) -> std::io::Result<JoinHandle<UbxCounts>> {
+    std::thread::Builder::new()
+        .name("coastnav-engine".into())
+        .spawn(move || run(session, rx, &publisher, recorder.as_ref()))
+}
+
+fn run(
+    mut session: Session,
+    mut rx: mpsc::Receiver<SourceEvent>,
+    publisher: &Publisher,
+    recorder: Option<&SharedRecorder>,
+) -> UbxCounts {
+    let mut decoder = UbxDecoder::new();
+    let mut events = Vec::new();
+    // at most two solutions per event: room for them once, not per epoch
+    let mut solutions = Vec::with_capacity(2);
+    while let Some(ev) = rx.blocking_recv() {
+        match ev {
+            SourceEvent::Bytes(bytes) => {
+                // the raw bytes first: what is recorded never depends on the decoder
+                if let Some(r) = recorder {
+                    record::write_shared(r, &bytes);
+                }
+                decoder.push(&bytes, &mut events);
+                step(&mut session, &mut events, &mut solutions, publisher);
+            }
+            SourceEvent::Up(what) => {
+                tracing::info!("source up: {what}");
+                publisher.source_up();
+            }
+            // the session keeps its state: a live source comes back by itself
+            SourceEvent::Down(why) => tracing::warn!("source down: {why}"),
+            SourceEvent::End => break,
+        }
+    }
+    decoder.finish(&mut events);
+    step(&mut session, &mut events, &mut solutions, publisher);
+    for sol in session.finish() {
+        publisher.publish(sol);
+    }
+    tracing::info!("end of input: {} epochs, {} fixes", session.epochs, session.fixes);
+    *decoder.counts()
+}
+
+/// Each solution is published as soon as the event that completes it is read.
+fn step(session: &mut Session, events: &mut Vec<IngestEvent>, solutions: &mut Vec<Solution>, publisher: &Publisher) {
+    for ev in events.drain(..) {
+        session.push_into(ev, solutions);
+        for sol in solutions.drain(..) {
+            publisher.publish(sol);
+        }
+    }
+}

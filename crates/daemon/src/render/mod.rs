@@ -1,0 +1,7 @@
+//! Rendering solutions for subscribers in the conventions GNSS tools know:
+//! NMEA 0183 sentences and the gpsd JSON protocol (pure functions; the native
+//! JSON line is `coastnav_core::schema`, the servers are in `serve`).
+
+pub mod accuracy;
+pub mod gpsd;
+pub mod nmea;

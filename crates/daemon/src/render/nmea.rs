@@ -1,0 +1,368 @@
+//! NMEA 0183 (v4.10) sentences of one epoch: GGA, RMC, GSA, GSV, GST and GBS.
+//!
+//! Conventions (for gpsd and other NMEA readers):
+//! - Talker `GP`: our solutions are GPS L1 C/A only. NMEA 4.10 system ID 1 (GPS)
+//!   and signal ID 1 (L1 C/A) where the sentence has them.
+//! - Altitude: NMEA's GGA altitude is above mean sea level with the geoid
+//!   separation beside it (HAE = MSL + separation). We ship no geoid model, so GGA
+//!   carries the ellipsoidal height in the altitude field and `0.0` in the
+//!   separation, as receivers without a geoid do. A `0.0` rather than an empty
+//!   separation matters: gpsd fills an empty one from its own geoid model and then
+//!   computes altHAE = our height + its separation, wrong by the geoid height.
+//! - RMC speed and course are empty: we solve no velocity, and `0.0` would claim
+//!   a measured standstill.
+//! - RMC's NMEA 4.10 navigational status carries RAIM: S (safe: RAIM available
+//!   and nothing detected), U (unsafe: a fault detected and not excluded, or a
+//!   protection level above its alert limit), C (caution: RAIM unavailable), V
+//!   (no fix).
+//! - Time of day is UTC (GPS time minus the leap seconds), to the centisecond.
+
+use std::fmt::Write;
+
+use super::accuracy::{residual_rms_m, single_fault_bias, ErrorEllipse};
+use coastnav_core::engine::{EpochOutcome, SatReport};
+use coastnav_core::gnss::geodesy::Lla;
+use coastnav_core::gnss::time::Calendar;
+use coastnav_core::integrity::raim::{Integrity, Suspect};
+
+/// GPS-only talker.
+const TALKER: &str = "GP";
+/// NMEA 4.10 GNSS system ID of GPS (GSA, GBS).
+const SYSTEM_GPS: u8 = 1;
+/// NMEA 4.10 GPS signal ID of L1 C/A (GSV, GBS).
+const SIGNAL_L1CA: u8 = 1;
+/// Satellites per GSV sentence (NMEA 0183).
+const GSV_PER_SENTENCE: usize = 4;
+/// Satellite ID fields per GSA sentence (NMEA 0183).
+const GSA_PRNS: usize = 12;
+/// Decimals of the minutes of latitude/longitude: 1e-5 min is 2 cm.
+const MINUTE_DECIMALS: u32 = 5;
+
+/// Which sentences `sentences` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NmeaSet {
+    pub gga: bool,
+    pub rmc: bool,
+    pub gsa: bool,
+    pub gsv: bool,
+    pub gst: bool,
+    pub gbs: bool,
+}
+
+impl NmeaSet {
+    pub const ALL: NmeaSet = NmeaSet {
+        gga: true,
+        rmc: true,
+        gsa: true,
+        gsv: true,
+        gst: true,
+        gbs: true,
+    };
+}
+
+impl Default for NmeaSet {
+    fn default() -> Self {
+        NmeaSet::ALL
+    }
+}
+
+/// A writer of one sentence kind (one or more sentences).
+type Writer = fn(&EpochOutcome, i32) -> String;
+
+/// The epoch's sentences, in the order RMC, GGA, GSA, GSV, GST, GBS.
+pub fn sentences(out: &EpochOutcome, leap_s: i32, which: &NmeaSet) -> String {
+    let writers: [(bool, Writer); 6] = [
+        (which.rmc, rmc),
+        (which.gga, gga),
+        (which.gsa, |o, _| gsa(o)),
+        (which.gsv, |o, _| gsv(o)),
+        (which.gst, gst),
+        (which.gbs, gbs),
+    ];
+    writers
+        .iter()
+        .filter(|(on, _)| *on)
+        .map(|(_, write)| write(out, leap_s))
+        .collect()
+}
+
+/// XOR of the bytes between `$` and `*`.
+pub fn checksum(body: &str) -> u8 {
+    body.bytes().fold(0, |acc, b| acc ^ b)
+}
+
+/// `$body*HH\r\n`.
+pub fn frame(body: &str) -> String {
+    format!("${body}*{:02X}\r\n", checksum(body))
+}
+
+/// GGA: time, position, fix quality, satellites used, HDOP, altitude.
+pub fn gga(out: &EpochOutcome, leap_s: i32) -> String {
+    let time = hhmmss(&utc(out, leap_s));
+    let body = match &out.fix {
+        Ok(f) => {
+            let lla = Lla::from_ecef(&f.ecef_m);
+            format!(
+                "{TALKER}GGA,{time},{},1,{:02},{:.2},{:.2},M,0.0,M,,",
+                lat_lon(&lla),
+                used_count(out).min(99),
+                f.dop.hdop,
+                lla.height_m,
+            )
+        }
+        Err(_) => format!("{TALKER}GGA,{time},,,,,0,{:02},,,M,,M,,", used_count(out).min(99)),
+    };
+    frame(&body)
+}
+
+/// RMC: time, status, position, date, mode, navigational status.
+pub fn rmc(out: &EpochOutcome, leap_s: i32) -> String {
+    let cal = utc(out, leap_s);
+    let (time, date) = (hhmmss(&cal), ddmmyy(&cal));
+    let body = match &out.fix {
+        Ok(f) => format!(
+            "{TALKER}RMC,{time},A,{},,,{date},,,A,{}",
+            lat_lon(&Lla::from_ecef(&f.ecef_m)),
+            navigational_status(out),
+        ),
+        Err(_) => format!("{TALKER}RMC,{time},V,,,,,,,{date},,,N,V"),
+    };
+    frame(&body)
+}
+
+/// RMC's navigational status (NMEA 4.10): RAIM's verdict on the fix.
+fn navigational_status(out: &EpochOutcome) -> char {
+    match (&out.fix, &out.integrity) {
+        (Err(_), _) => 'V',
+        (Ok(_), Integrity::Unavailable(_)) => 'C',
+        (Ok(_), Integrity::Available(r)) if r.available() => 'S',
+        (Ok(_), Integrity::Available(_)) => 'U',
+    }
+}
+
+/// GSA: mode, the PRNs used (12 per sentence, more sentences when more are used),
+/// PDOP, HDOP, VDOP, system ID.
+pub fn gsa(out: &EpochOutcome) -> String {
+    let used: Vec<u8> = out.sats.iter().filter(|s| s.unused.is_none()).map(|s| s.prn).collect();
+    let (mode, dops) = match &out.fix {
+        Ok(f) => ('3', format!("{:.2},{:.2},{:.2}", f.dop.pdop, f.dop.hdop, f.dop.vdop)),
+        Err(_) => ('1', ",,".to_string()),
+    };
+    let chunks: Vec<&[u8]> = if used.is_empty() {
+        vec![&[]]
+    } else {
+        used.chunks(GSA_PRNS).collect()
+    };
+    chunks
+        .iter()
+        .map(|prns| {
+            let mut body = format!("{TALKER}GSA,A,{mode}");
+            for k in 0..GSA_PRNS {
+                body.push(',');
+                if let Some(p) = prns.get(k) {
+                    let _ = write!(body, "{p:02}");
+                }
+            }
+            frame(&format!("{body},{dops},{SYSTEM_GPS}"))
+        })
+        .collect()
+}
+
+/// GSV: every satellite tracked, 4 per sentence, with elevation, azimuth and C/N0.
+pub fn gsv(out: &EpochOutcome) -> String {
+    let sats = &out.sats;
+    let total = sats.len().div_ceil(GSV_PER_SENTENCE).max(1);
+    (0..total)
+        .map(|k| {
+            let mut body = format!("{TALKER}GSV,{total},{},{:02}", k + 1, sats.len());
+            for s in sats.iter().skip(k * GSV_PER_SENTENCE).take(GSV_PER_SENTENCE) {
+                let _ = write!(body, ",{}", gsv_sat(s));
+            }
+            frame(&format!("{body},{SIGNAL_L1CA}"))
+        })
+        .collect()
+}
+
+/// One satellite of GSV: `PRN,elevation,azimuth,SNR`, integers, empty when unknown.
+fn gsv_sat(s: &SatReport) -> String {
+    // NMEA's elevation is 00-90: a satellite just below the horizon shows as 00
+    let el = s
+        .el_rad
+        .map(|e| format!("{:02}", e.to_degrees().round().clamp(0.0, 90.0) as i32));
+    let az = s
+        .az_rad
+        .map(|a| format!("{:03}", a.to_degrees().round().rem_euclid(360.0) as i32));
+    let snr = format!("{:02}", s.cno_dbhz.round().clamp(0.0, 99.0) as i32);
+    format!(
+        "{:02},{},{},{snr}",
+        s.prn,
+        el.unwrap_or_default(),
+        az.unwrap_or_default()
+    )
+}
+
+/// GST: residual RMS, error ellipse (1-sigma semi-axes, orientation from true
+/// north) and the latitude, longitude and altitude 1-sigma errors, m.
+pub fn gst(out: &EpochOutcome, leap_s: i32) -> String {
+    let time = hhmmss(&utc(out, leap_s));
+    let body = match &out.fix {
+        Ok(f) => {
+            let e = ErrorEllipse::from_cov_enu(&f.cov_enu);
+            format!(
+                "{TALKER}GST,{time},{},{:.3},{:.3},{:.1},{:.3},{:.3},{:.3}",
+                opt3(residual_rms_m(out)),
+                e.semi_major_m,
+                e.semi_minor_m,
+                e.orient_deg,
+                e.sigma_north_m,
+                e.sigma_east_m,
+                e.sigma_up_m,
+            )
+        }
+        Err(_) => format!("{TALKER}GST,{time},,,,,,,"),
+    };
+    frame(&body)
+}
+
+/// GBS (RAIM): expected 1-sigma errors in latitude, longitude and altitude, the
+/// most likely failed satellite, the probability of missed detection (empty: not
+/// part of an epoch's outcome), the bias on that satellite and its 1-sigma, then
+/// the NMEA 4.10 system and signal IDs.
+///
+/// The failed satellite is the first one RAIM excluded at this epoch, else the
+/// suspect of a detection not excluded; a fault in the clock row names none. The
+/// bias is known only for a suspect still in the fix (see `single_fault_bias`).
+pub fn gbs(out: &EpochOutcome, leap_s: i32) -> String {
+    let time = hhmmss(&utc(out, leap_s));
+    let errors = match &out.fix {
+        Ok(f) => {
+            let e = ErrorEllipse::from_cov_enu(&f.cov_enu);
+            format!("{:.3},{:.3},{:.3}", e.sigma_north_m, e.sigma_east_m, e.sigma_up_m)
+        }
+        Err(_) => ",,".to_string(),
+    };
+    let failed = failed_satellite(out);
+    let bias = match (&out.fix, failed) {
+        (Ok(f), Some(prn)) => single_fault_bias(f, prn),
+        _ => None,
+    };
+    let body = format!(
+        "{TALKER}GBS,{time},{errors},{},,{},{},{SYSTEM_GPS},{SIGNAL_L1CA}",
+        failed.map(|p| format!("{p:02}")).unwrap_or_default(),
+        opt3(bias.map(|b| b.bias_m)),
+        opt3(bias.map(|b| b.sigma_m)),
+    );
+    frame(&body)
+}
+
+/// The satellite GBS names: excluded at this epoch, else a detection's suspect.
+fn failed_satellite(out: &EpochOutcome) -> Option<u8> {
+    let satellite = |s: &Suspect| match s {
+        Suspect::Satellite(p) => Some(*p),
+        Suspect::Clock => None,
+    };
+    let suspect = match &out.integrity {
+        Integrity::Available(r) if r.fault_detected => r.suspect.as_ref().and_then(satellite),
+        _ => None,
+    };
+    out.excluded.iter().find_map(satellite).or(suspect)
+}
+
+fn used_count(out: &EpochOutcome) -> usize {
+    out.sats.iter().filter(|s| s.unused.is_none()).count()
+}
+
+fn opt3(x: Option<f64>) -> String {
+    x.map(|v| format!("{v:.3}")).unwrap_or_default()
+}
+
+fn utc(out: &EpochOutcome, leap_s: i32) -> Calendar {
+    out.time.to_calendar(-(leap_s as f64))
+}
+
+/// `hhmmss.ss`; a time that rounds up to midnight shows 23:59:59.99 (the date
+/// beside it is the day's).
+fn hhmmss(cal: &Calendar) -> String {
+    let cs = ((cal.sec_of_day * 100.0).round() as i64).min(86_400 * 100 - 1);
+    format!(
+        "{:02}{:02}{:02}.{:02}",
+        cs / 360_000,
+        cs / 6000 % 60,
+        cs / 100 % 60,
+        cs % 100
+    )
+}
+
+fn ddmmyy(cal: &Calendar) -> String {
+    format!("{:02}{:02}{:02}", cal.day, cal.month, cal.year.rem_euclid(100))
+}
+
+/// `ddmm.mmmmm,N,dddmm.mmmmm,E`.
+pub fn lat_lon(lla: &Lla) -> String {
+    format!(
+        "{},{},{},{}",
+        degrees_minutes(lla.lat_deg(), 2),
+        if lla.lat_deg() < 0.0 { 'S' } else { 'N' },
+        degrees_minutes(lla.lon_deg(), 3),
+        if lla.lon_deg() < 0.0 { 'W' } else { 'E' },
+    )
+}
+
+/// |angle| as degrees (`deg_digits` wide) and minutes with `MINUTE_DECIMALS`
+/// decimals, rounded once on the whole so that 59.999995' carries into the
+/// degrees instead of printing 60.00000.
+pub fn degrees_minutes(angle_deg: f64, deg_digits: usize) -> String {
+    let unit = 10u64.pow(MINUTE_DECIMALS);
+    let total = (angle_deg.abs() * 60.0 * unit as f64).round() as u64;
+    let (deg, rem) = (total / (60 * unit), total % (60 * unit));
+    format!(
+        "{deg:0deg_digits$}{:02}.{:0w$}",
+        rem / unit,
+        rem % unit,
+        w = MINUTE_DECIMALS as usize
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn checksum_of_a_known_sentence() {
+        // gpsd's documented GGA example
+        let body = "GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,";
+        assert_eq!(frame(body), format!("${body}*47\r\n"));
+        assert_eq!(checksum(""), 0);
+    }
+
+    #[test]
+    fn minutes_never_print_sixty() {
+        assert_eq!(degrees_minutes(10.0 + 59.999995 / 60.0, 2), "1100.00000");
+        assert_eq!(degrees_minutes(10.0 + 59.999994 / 60.0, 2), "1059.99999");
+        assert_eq!(degrees_minutes(-0.5, 3), "00030.00000");
+        assert_eq!(degrees_minutes(179.999_999_99, 3), "18000.00000");
+        assert_eq!(degrees_minutes(0.0, 2), "0000.00000");
+    }
+
+    #[test]
+    fn hemispheres() {
+        let lla = Lla::from_deg(-33.5, -70.25, 0.0);
+        assert_eq!(lat_lon(&lla), "3330.00000,S,07015.00000,W");
+        let lla = Lla::from_deg(48.1173, 11.516_666_667, 0.0);
+        assert_eq!(lat_lon(&lla), "4807.03800,N,01131.00000,E");
+    }
+
+    #[test]
+    fn time_of_day_rounds_below_midnight() {
+        let cal = |s: f64| Calendar {
+            year: 2024,
+            month: 3,
+            day: 20,
+            sec_of_day: s,
+        };
+        assert_eq!(hhmmss(&cal(43_200.0)), "120000.00");
+        assert_eq!(hhmmss(&cal(3_723.456)), "010203.46");
+        assert_eq!(hhmmss(&cal(86_399.999)), "235959.99");
+        assert_eq!(ddmmyy(&cal(0.0)), "200324");
+    }
+}

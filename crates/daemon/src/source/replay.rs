@@ -1,0 +1,290 @@
+//! `replay:FILE?pace=..`: a recorded UBX byte stream (plain or gzip) sent to the
+//! engine as a live receiver would send it. The bytes pass through unchanged;
+//! they are only split at UBX frame boundaries so that each epoch can be held
+//! back until its measurement time (RXM-RAWX rcvTow) is due.
+//!
+//! Reading and decompressing a file is blocking work, so the source runs on its
+//! own thread and hands chunks to the engine with `blocking_send`.
+
+use std::fs::File;
+use std::io::{BufReader, ErrorKind, Read};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use tokio::sync::mpsc;
+
+use crate::source::{Pace, SourceEvent};
+use coastnav_core::gnss::time::wrap_week;
+use coastnav_core::ingest::gzip::maybe_gz;
+use coastnav_core::ingest::source::SourceError;
+use coastnav_core::ubx::{self, Scan};
+
+/// Read size, and the most bytes held before they are sent.
+const CHUNK: usize = 64 * 1024;
+/// The longest payload taken as a frame: RXM-RAWX with 255 measurements is 8176
+/// bytes. A longer "frame" is passed on as plain bytes (it is never a RAWX).
+const MAX_PAYLOAD: usize = 8192;
+/// How often a sleeping replay looks at the stop flag.
+const STOP_POLL: Duration = Duration::from_millis(50);
+
+/// One piece of the stream: a whole UBX frame or a run of other bytes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Piece {
+    pub bytes: Vec<u8>,
+    /// The receiver time of week of an RXM-RAWX frame, s.
+    pub rawx_tow_s: Option<f64>,
+}
+
+/// Splits a byte stream at UBX frame boundaries without changing a byte:
+/// the concatenation of the pieces is the input.
+#[derive(Debug, Default)]
+pub struct FrameSplitter {
+    buf: Vec<u8>,
+    start: usize,
+}
+
+impl FrameSplitter {
+    pub fn push(&mut self, bytes: &[u8]) {
+        self.buf.drain(..self.start);
+        self.start = 0;
+        self.buf.extend_from_slice(bytes);
+    }
+
+    /// The next complete piece; `None` when more bytes are needed.
+    pub fn next_piece(&mut self) -> Option<Piece> {
+        let rest = &self.buf[self.start..];
+        match ubx::scan(rest, MAX_PAYLOAD) {
+            Scan::Frame(len) => {
+                let rawx_tow_s = ubx::rawx_tow_s(&rest[..len]);
+                Some(self.take(len, rawx_tow_s))
+            }
+            Scan::NeedMore => None,
+            Scan::Plain => {
+                // up to the next candidate sync byte
+                let len = rest
+                    .iter()
+                    .skip(1)
+                    .position(|&b| b == ubx::SYNC[0])
+                    .map_or(rest.len(), |p| p + 1);
+                Some(self.take(len, None))
+            }
+        }
+    }
+
+    /// End of stream: whatever is left (an incomplete frame), unchanged.
+    pub fn finish(&mut self) -> Vec<u8> {
+        let rest = self.buf.split_off(self.start);
+        self.buf.clear();
+        self.start = 0;
+        rest
+    }
+
+    fn take(&mut self, len: usize, rawx_tow_s: Option<f64>) -> Piece {
+        let bytes = self.buf[self.start..self.start + len].to_vec();
+        self.start += len;
+        Piece { bytes, rawx_tow_s }
+    }
+}
+
+/// When each epoch is due: the first epoch anchors measurement time to the wall
+/// clock; later ones are due `(tow - tow0) / factor` after it.
+#[derive(Debug)]
+pub struct Pacer {
+    speed: Option<f64>,
+    anchor: Option<(f64, Instant)>,
+}
+
+impl Pacer {
+    pub fn new(pace: Pace) -> Self {
+        let speed = match pace {
+            Pace::Realtime => Some(1.0),
+            Pace::Factor(k) => Some(k),
+            Pace::Max => None,
+        };
+        Pacer { speed, anchor: None }
+    }
+
+    /// The instant the epoch measured at `tow_s` is due, or `None` when now.
+    pub fn due(&mut self, tow_s: f64, now: Instant) -> Option<Instant> {
+        let speed = self.speed?;
+        let Some((tow0, t0)) = self.anchor else {
+            self.anchor = Some((tow_s, now));
+            return None;
+        };
+        let ahead_s = wrap_week(tow_s - tow0) / speed;
+        if !ahead_s.is_finite() || ahead_s < 0.0 {
+            // time went back (a receiver restart in the recording): start again from here
+            self.anchor = Some((tow_s, now));
+            return None;
+        }
+        Some(t0 + Duration::from_secs_f64(ahead_s)).filter(|due| *due > now)
+    }
+}
+
+/// Open a recording, through the decompressor when it is gzip.
+pub fn open(path: &Path) -> Result<Box<dyn Read + Send>, SourceError> {
+    let io = |source| SourceError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    Ok(Box::new(
+        maybe_gz(BufReader::new(File::open(path).map_err(io)?)).map_err(io)?,
+    ))
+}
+
+/// Start replaying `reader` on its own thread. It sends `Up`, the bytes and
+/// `End`; it stops early (without `End`) when `stop` is set or the engine is gone.
+pub fn spawn(
+    path: PathBuf,
+    reader: Box<dyn Read + Send>,
+    pace: Pace,
+    tx: mpsc::Sender<SourceEvent>,
+    stop: Arc<AtomicBool>,
+) -> std::io::Result<JoinHandle<()>> {
+    std::thread::Builder::new()
+        .name("coastnav-replay".into())
+        .spawn(move || {
+            let mut replay = Replay {
+                tx,
+                stop,
+                pending: Vec::with_capacity(CHUNK),
+            };
+            if replay.run(&path, reader, pace).is_some() {
+                let _ = replay.tx.blocking_send(SourceEvent::End);
+            }
+        })
+}
+
+struct Replay {
+    tx: mpsc::Sender<SourceEvent>,
+    stop: Arc<AtomicBool>,
+    pending: Vec<u8>,
+}
+
+impl Replay {
+    /// `None` when stopped before the end.
+    fn run(&mut self, path: &Path, mut reader: Box<dyn Read + Send>, pace: Pace) -> Option<()> {
+        self.send(SourceEvent::Up(format!("replay of {}", path.display())))?;
+        let mut splitter = FrameSplitter::default();
+        let mut pacer = Pacer::new(pace);
+        let mut buf = vec![0; CHUNK];
+        loop {
+            let n = match reader.read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => n,
+                Err(e) if e.kind() == ErrorKind::Interrupted => continue,
+                Err(e) => {
+                    // what was read stays valid, as in `coastnav replay`
+                    self.flush()?;
+                    self.send(SourceEvent::Down(format!("{}: {e}", path.display())))?;
+                    break;
+                }
+            };
+            splitter.push(&buf[..n]);
+            while let Some(piece) = splitter.next_piece() {
+                if let Some(due) = piece.rawx_tow_s.and_then(|tow| pacer.due(tow, Instant::now())) {
+                    self.flush()?;
+                    self.sleep_until(due)?;
+                }
+                self.pending.extend_from_slice(&piece.bytes);
+                if self.pending.len() >= CHUNK {
+                    self.flush()?;
+                }
+            }
+        }
+        self.pending.extend(splitter.finish());
+        self.flush()
+    }
+
+    fn flush(&mut self) -> Option<()> {
+        if self.pending.is_empty() {
+            return Some(());
+        }
+        let bytes = std::mem::replace(&mut self.pending, Vec::with_capacity(CHUNK));
+        self.send(SourceEvent::Bytes(bytes))
+    }
+
+    fn send(&self, ev: SourceEvent) -> Option<()> {
+        if self.stop.load(Ordering::Relaxed) {
+            return None;
+        }
+        self.tx.blocking_send(ev).ok()
+    }
+
+    /// Sleep in short steps, so that a shutdown is not held up by a long gap.
+    fn sleep_until(&self, due: Instant) -> Option<()> {
+        loop {
+            if self.stop.load(Ordering::Relaxed) {
+                return None;
+            }
+            let now = Instant::now();
+            if now >= due {
+                return Some(());
+            }
+            std::thread::sleep((due - now).min(STOP_POLL));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use coastnav_core::ubx::{frame, NAV_PVT, RXM_RAWX};
+
+    fn rawx(tow_s: f64) -> Vec<u8> {
+        let mut payload = vec![0u8; 16];
+        payload[..8].copy_from_slice(&tow_s.to_le_bytes());
+        frame(RXM_RAWX, &payload)
+    }
+
+    #[test]
+    fn splitting_keeps_every_byte_and_finds_rawx() {
+        let mut stream = b"$GPGGA,junk*00\r\n".to_vec();
+        stream.extend(rawx(100.0));
+        stream.extend([0xb5, 0x62, 0x01]); // a broken header
+        stream.extend(frame(NAV_PVT, &[7u8; 92]));
+        stream.extend(rawx(101.0));
+        let mut bad = rawx(102.0);
+        *bad.last_mut().unwrap() ^= 0xff; // bad checksum: plain bytes
+        stream.extend(&bad);
+        // bytes enough to complete the broken header's claimed length (354)
+        stream.extend([0u8; 400]);
+        stream.extend(&rawx(103.0)[..10]); // truncated at the end
+        for step in [1, 7, 4096] {
+            let mut s = FrameSplitter::default();
+            let mut out = Vec::new();
+            let mut tows = Vec::new();
+            for chunk in stream.chunks(step) {
+                s.push(chunk);
+                while let Some(p) = s.next_piece() {
+                    tows.extend(p.rawx_tow_s);
+                    out.extend(p.bytes);
+                }
+            }
+            out.extend(s.finish());
+            assert_eq!(out, stream, "step {step}");
+            assert_eq!(tows, [100.0, 101.0], "step {step}");
+        }
+    }
+
+    #[test]
+    fn pacing_follows_measurement_time() {
+        let t0 = Instant::now();
+        let mut p = Pacer::new(Pace::Factor(10.0));
+        assert_eq!(p.due(100.0, t0), None);
+        assert_eq!(p.due(101.0, t0), Some(t0 + Duration::from_millis(100)));
+        assert_eq!(p.due(101.0, t0 + Duration::from_millis(200)), None);
+        // a step back restarts the clock
+        assert_eq!(p.due(50.0, t0), None);
+        assert_eq!(p.due(51.0, t0), Some(t0 + Duration::from_millis(100)));
+        let mut p = Pacer::new(Pace::Realtime);
+        p.due(604_799.0, t0);
+        assert_eq!(p.due(0.0, t0), Some(t0 + Duration::from_secs(1)), "week rollover");
+        let mut p = Pacer::new(Pace::Max);
+        assert_eq!(p.due(1.0, t0), None);
+        assert_eq!(p.due(2.0, t0), None);
+    }
+}

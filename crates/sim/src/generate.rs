@@ -1,0 +1,544 @@
+//! The session generator: a scenario in, the UBX byte stream a u-blox receiver
+//! would send and the exact truth out. Pure and deterministic: same scenario and
+//! seed, same bytes.
+
+use std::path::Path;
+
+use arrayvec::ArrayVec;
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::clock::ClockSim;
+use crate::constellation::{gps24, re_epoch, upload_toe, UPLOAD_INTERVAL_S};
+use crate::scenario::{Scenario, ScenarioError};
+use crate::truth::{Truth, TruthEpoch};
+use crate::ubx_writer;
+use coastnav_core::gnss::constants::{C_MPS, L1_HZ, OMEGA_E_RADPS};
+use coastnav_core::gnss::corrections::{tropo_mops, KlobucharParams, UtcParams};
+use coastnav_core::gnss::ephemeris::GpsEphemeris;
+use coastnav_core::gnss::geodesy::{EnuFrame, Lla};
+use coastnav_core::gnss::lnav::{encode_subframe, LnavContent, LnavDecoder, LnavOutput, WordPolarity};
+use coastnav_core::gnss::time::GpsTime;
+use coastnav_core::ingest::rinex::nav::read_nav;
+use coastnav_core::nav::measurement::{obliquity, ErrorModel};
+use coastnav_core::nav::oscillator::Oscillator;
+use coastnav_core::obs::{EpochObs, SatObs, MAX_SV};
+
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error("scenario oscillator: {0}")]
+    Oscillator(String),
+    #[error("scenario constellation.nav: {0}")]
+    Nav(String),
+}
+
+const L1_WAVELENGTH_M: f64 = C_MPS / L1_HZ;
+/// An LNAV subframe lasts 6 s (IS-GPS-200 20.3.2); a frame of five, 30 s.
+const SUBFRAME_S: f64 = 6.0;
+/// Signal travel time assumed for when a finished subframe reaches the receiver.
+const TRAVEL_S: f64 = 0.075;
+/// u-blox reports lock time up to 65.535 s (u16 ms).
+const MAX_LOCK_S: f64 = 65.535;
+
+/// One simulated measurement and the terms it is made of (for tests).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SatRecord {
+    pub prn: u8,
+    pub el_rad: f64,
+    pub az_rad: f64,
+    /// Geometric range with the Earth-rotation term, m.
+    pub range_m: f64,
+    /// Satellite clock (relativity and TGD included), s.
+    pub sat_clock_s: f64,
+    /// The broadcast models the receiver will apply, m.
+    pub iono_model_m: f64,
+    pub tropo_model_m: f64,
+    /// What the models do not remove, m: residual atmosphere, signal in space,
+    /// multipath, noise and fault.
+    pub error_m: f64,
+    /// The 1-sigma of `error_m` without the fault, m.
+    pub sigma_m: f64,
+    pub fault_m: f64,
+    pub pseudorange_m: f64,
+}
+
+/// One simulated epoch.
+#[derive(Debug, Clone)]
+pub struct EpochRecord {
+    /// Receiver time tag (RAWX rcvTow).
+    pub t_rx: GpsTime,
+    pub t_true: GpsTime,
+    pub clock_bias_s: f64,
+    pub clock_drift_s_per_s: f64,
+    pub rx_ecef_m: Vector3<f64>,
+    pub sats: ArrayVec<SatRecord, MAX_SV>,
+}
+
+/// A generated session.
+pub struct SimOutput {
+    pub ubx: Vec<u8>,
+    pub truth: Truth,
+    pub epochs: Vec<EpochRecord>,
+    /// The broadcast ephemerides sent (after LNAV quantisation), for the decoder test.
+    pub broadcast: Vec<GpsEphemeris>,
+}
+
+/// Per-satellite state carried across epochs.
+#[derive(Clone, Copy, Default)]
+struct Track {
+    since_s: Option<f64>,
+    ambiguity_cycles: f64,
+    /// Unit Gauss-Markov states: multipath, signal in space, iono, tropo.
+    gm: [f64; 4],
+    gm_started: bool,
+}
+
+/// The whole simulation.
+pub fn simulate(s: &Scenario, base_dir: &Path) -> Result<SimOutput, SimError> {
+    s.validate()?;
+    let start = s.start_time()?;
+    let n = s.epochs();
+    let dt = 1.0 / s.rate_hz;
+    let osc = oscillator(s)?;
+    let (clock, resets) = receiver_clock(&osc, s, dt, n);
+    let masters = masters(s, base_dir, &start)?;
+    let iono = KlobucharParams {
+        alpha: s
+            .constellation
+            .klobuchar_alpha
+            .unwrap_or(KlobucharParams::FALLBACK_2004.alpha),
+        beta: s
+            .constellation
+            .klobuchar_beta
+            .unwrap_or(KlobucharParams::FALLBACK_2004.beta),
+    };
+    let utc = utc_params(&start, s.receiver.leap_s);
+    let mut world = World::new(s, masters, iono, utc);
+    let mut rng = ChaCha8Rng::seed_from_u64(s.seed ^ 0x5eed_e770_0000_0001);
+    let mut tracks = [Track::default(); MAX_SV + 1];
+    let mut out = SimOutput {
+        ubx: Vec::new(),
+        truth: Truth::new(s, &start),
+        epochs: Vec::with_capacity(n),
+        broadcast: Vec::new(),
+    };
+    // subframes finished in the 30 s before the start are already heard at the first epoch
+    let mut heard_until = start.add_s(-30.0);
+    for (k, &clock_reset) in resets.iter().enumerate() {
+        let t_rx = start.add_s(k as f64 * dt);
+        let (bias_s, drift) = (clock.bias_s()[k], clock.drift_s_per_s()[k]);
+        let t_true = t_rx.add_s(-bias_s);
+        let rx = world.receiver_at(t_true.diff_s(&start));
+        // faults and outages are scheduled on the session's epochs (receiver time)
+        let since_start = k as f64 * dt;
+        let mut epoch = EpochObs {
+            time: t_rx,
+            leap_s: Some(s.receiver.leap_s),
+            clock_reset,
+            ..Default::default()
+        };
+        let mut record = EpochRecord {
+            t_rx,
+            t_true,
+            clock_bias_s: bias_s,
+            clock_drift_s_per_s: drift,
+            rx_ecef_m: rx,
+            sats: ArrayVec::new(),
+        };
+        let frame = EnuFrame::at(rx);
+        for prn in 1..=MAX_SV as u8 {
+            let Some(eph) = world.broadcast(prn, &t_true) else {
+                continue;
+            };
+            let geo = geometry(&eph, &rx, &t_true);
+            let (az, el) = frame.az_el(&geo.sat_ecef_m);
+            if !world.tracked(prn, az, el, since_start) {
+                tracks[prn as usize].since_s = None;
+                continue;
+            }
+            let tr = &mut tracks[prn as usize];
+            let sat = measure(
+                &world,
+                &eph,
+                &geo,
+                &rx,
+                &t_true,
+                (az, el),
+                since_start,
+                (bias_s, drift),
+                tr,
+                &mut rng,
+                dt,
+            );
+            epoch.sats.push(sat.obs);
+            record.sats.push(sat.record);
+        }
+        heard_until = world.emit_subframes(&mut out.ubx, &record, &heard_until, &t_true);
+        out.ubx.extend(ubx_writer::rawx(&epoch));
+        out.truth.epochs.push(TruthEpoch::of(&record, world.moving()));
+        out.epochs.push(record);
+    }
+    out.broadcast = world.sent;
+    Ok(out)
+}
+
+fn oscillator(s: &Scenario) -> Result<Oscillator, SimError> {
+    let o = &s.oscillator;
+    let osc = match &o.preset {
+        Some(name) => Oscillator::preset(name).map_err(|e| SimError::Oscillator(e.to_string()))?,
+        None => Oscillator {
+            name: "explicit".into(),
+            description: String::new(),
+            source: "scenario".into(),
+            h0: o.h0.unwrap_or(0.0),
+            h_minus_1: o.h_minus_1.unwrap_or(0.0),
+            h_minus_2: o.h_minus_2.unwrap_or(0.0),
+            frequency_accuracy: 0.0,
+            sigma_y_1s: None,
+        },
+    };
+    osc.validate().map_err(|e| SimError::Oscillator(e.to_string()))?;
+    Ok(osc)
+}
+
+/// The true clock at every epoch, with the scenario's jumps (flagged as RAWX
+/// clkReset) and frequency steps applied.
+fn receiver_clock(osc: &Oscillator, s: &Scenario, dt: f64, n: usize) -> (ClockSim, Vec<bool>) {
+    let o = &s.oscillator;
+    let mut clock = ClockSim::new(osc, s.seed, dt, n, o.initial_bias_s, o.initial_drift_s_per_s);
+    let mut resets = vec![false; n];
+    let index = |at_s: f64| (at_s * s.rate_hz).round().max(0.0) as usize;
+    for j in &o.jumps {
+        clock.add_phase_step_s(index(j.at_s), j.ms as f64 * 1e-3);
+        if let Some(r) = resets.get_mut(index(j.at_s)) {
+            *r = true;
+        }
+    }
+    for f in &o.frequency_steps {
+        clock.add_frequency_step(index(f.at_s), f.step_s_per_s);
+    }
+    (clock, resets)
+}
+
+/// One orbit per PRN: the SPS baseline, or the RINEX file's set nearest the start.
+fn masters(s: &Scenario, base_dir: &Path, start: &GpsTime) -> Result<Vec<GpsEphemeris>, SimError> {
+    let toe = upload_toe(start);
+    let mut all = match &s.constellation.nav {
+        None => gps24(&toe),
+        Some(rel) => {
+            let data = read_nav(&base_dir.join(rel)).map_err(|e| SimError::Nav(e.to_string()))?;
+            let mut best: Vec<GpsEphemeris> = Vec::new();
+            for e in data.ephemerides.into_iter().filter(|e| e.health == 0) {
+                match best.iter_mut().find(|b| b.prn == e.prn) {
+                    Some(b) if b.toe().diff_s(start).abs() > e.toe().diff_s(start).abs() => *b = e,
+                    Some(_) => {}
+                    None => best.push(e),
+                }
+            }
+            best.sort_by_key(|e| e.prn);
+            best.iter().map(|e| re_epoch(e, &toe, 1)).collect()
+        }
+    };
+    all.retain(|e| !s.constellation.remove.contains(&e.prn));
+    Ok(all)
+}
+
+/// GPS-UTC parameters consistent with the announced leap seconds (no pending leap).
+fn utc_params(start: &GpsTime, leap_s: i32) -> UtcParams {
+    UtcParams {
+        a0_s: 0.0,
+        a1_s_per_s: 0.0,
+        tot_s: (start.tow_s / 4096.0).floor() * 4096.0,
+        wnt: start.week,
+        dt_ls_s: leap_s,
+        wn_lsf: start.week,
+        dn: 7,
+        dt_lsf_s: leap_s,
+    }
+}
+
+/// The sky, the receiver's path and the scenario's rules, with the broadcast cache.
+struct World<'a> {
+    s: &'a Scenario,
+    masters: Vec<GpsEphemeris>,
+    iono: KlobucharParams,
+    utc: UtcParams,
+    path_ecef_m: Vec<Vector3<f64>>,
+    /// (prn, toe) -> quantised broadcast set, the current one per PRN.
+    current: [Option<GpsEphemeris>; MAX_SV + 1],
+    sent: Vec<GpsEphemeris>,
+}
+
+impl<'a> World<'a> {
+    fn new(s: &'a Scenario, masters: Vec<GpsEphemeris>, iono: KlobucharParams, utc: UtcParams) -> Self {
+        let r = &s.receiver;
+        let mut path_ecef_m = vec![Lla::from_deg(r.lat_deg, r.lon_deg, r.height_m).to_ecef()];
+        path_ecef_m.extend(r.waypoints.iter().map(|w| Lla::from_deg(w[0], w[1], w[2]).to_ecef()));
+        World {
+            s,
+            masters,
+            iono,
+            utc,
+            path_ecef_m,
+            current: [None; MAX_SV + 1],
+            sent: Vec::new(),
+        }
+    }
+
+    fn moving(&self) -> bool {
+        self.path_ecef_m.len() > 1
+    }
+
+    /// Receiver position `t_s` after the start: along the waypoints at constant speed.
+    fn receiver_at(&self, t_s: f64) -> Vector3<f64> {
+        let mut left_m = (t_s.max(0.0)) * self.s.receiver.speed_mps;
+        for w in self.path_ecef_m.windows(2) {
+            let leg = w[1] - w[0];
+            if left_m <= leg.norm() {
+                return w[0] + leg * (left_m / leg.norm().max(1e-9));
+            }
+            left_m -= leg.norm();
+        }
+        *self.path_ecef_m.last().expect("start position")
+    }
+
+    /// The quantised broadcast set of `prn` in force at `t`: a new set every 2 h,
+    /// sent during the 2 h before its toe (the first half of its 4-h fit interval),
+    /// so the set a receiver holds stays valid until it has decoded the next.
+    fn broadcast(&mut self, prn: u8, t: &GpsTime) -> Option<GpsEphemeris> {
+        let master = self.masters.iter().find(|e| e.prn == prn)?;
+        let toe = upload_toe(t).add_s(UPLOAD_INTERVAL_S);
+        if let Some(e) = self.current[prn as usize].filter(|e| e.toe() == toe) {
+            return Some(e);
+        }
+        let iode = ((toe.total_s() / UPLOAD_INTERVAL_S).round() as u64 % 255 + 1) as u16;
+        let e = quantised(&re_epoch(master, &toe, iode), &self.iono, &self.utc);
+        self.current[prn as usize] = Some(e);
+        self.sent.push(e);
+        Some(e)
+    }
+
+    fn tracked(&self, prn: u8, az: f64, el: f64, t_s: f64) -> bool {
+        let e = &self.s.errors;
+        let az_deg = az.to_degrees();
+        let el_deg = el.to_degrees();
+        el_deg >= e.elevation_mask_deg
+            && !e
+                .azimuth_masks
+                .iter()
+                .any(|m| in_azimuth(az_deg, m.from_deg, m.to_deg) && el_deg < m.min_el_deg)
+            && !self
+                .s
+                .outages
+                .iter()
+                .any(|o| o.prn.is_none_or(|p| p == prn) && (o.from_s..o.to_s).contains(&t_s))
+    }
+
+    /// SFRBX for every subframe that ended (at the satellite) in (from, to], for the
+    /// satellites tracked now. Returns the new `heard_until`.
+    fn emit_subframes(&self, ubx: &mut Vec<u8>, rec: &EpochRecord, from: &GpsTime, to: &GpsTime) -> GpsTime {
+        let last_end = to.add_s(-TRAVEL_S);
+        let mut end = subframe_boundary_after(from);
+        while end.diff_s(&last_end) <= 0.0 {
+            let start_tow = end.add_s(-SUBFRAME_S).tow_s.round() as u32;
+            for sat in &rec.sats {
+                if let Some(eph) = self.current[sat.prn as usize] {
+                    let content = LnavContent {
+                        eph: &eph,
+                        iono: Some(&self.iono),
+                        utc: Some(&self.utc),
+                    };
+                    let words = encode_subframe(&content, start_tow, WordPolarity::WholeWordComplemented);
+                    ubx.extend(ubx_writer::sfrbx_gps(sat.prn, &words));
+                }
+            }
+            end = end.add_s(SUBFRAME_S);
+        }
+        last_end
+    }
+}
+
+fn in_azimuth(az: f64, from: f64, to: f64) -> bool {
+    if from <= to {
+        (from..=to).contains(&az)
+    } else {
+        az >= from || az <= to
+    }
+}
+
+/// The first subframe end (a multiple of 6 s of GPS time) strictly after `t`.
+fn subframe_boundary_after(t: &GpsTime) -> GpsTime {
+    let k = (t.tow_s / SUBFRAME_S).floor() + 1.0;
+    GpsTime::new(t.week, k * SUBFRAME_S)
+}
+
+/// Round the ephemeris to what LNAV can carry: encode subframes 1-3, decode them.
+fn quantised(e: &GpsEphemeris, iono: &KlobucharParams, utc: &UtcParams) -> GpsEphemeris {
+    let content = LnavContent {
+        eph: e,
+        iono: Some(iono),
+        utc: Some(utc),
+    };
+    let mut dec = LnavDecoder::new();
+    let base = (e.toe_s as u32 / 30) * 30;
+    for sf in 0..3u32 {
+        let words = encode_subframe(&content, base + 6 * sf, WordPolarity::WholeWordComplemented);
+        if let Ok(Some(LnavOutput::Ephemeris(q))) = dec.push(e.prn, &words, e.week) {
+            return q;
+        }
+    }
+    *e
+}
+
+/// Satellite position (ECEF at reception), range and clock for a receiver at `rx`.
+struct Geometry {
+    sat_ecef_m: Vector3<f64>,
+    range_m: f64,
+    sat_clock_s: f64,
+}
+
+fn geometry(eph: &GpsEphemeris, rx: &Vector3<f64>, t: &GpsTime) -> Geometry {
+    let mut tau = 0.075;
+    let mut sat = Vector3::zeros();
+    for _ in 0..4 {
+        let t_tx = t.add_s(-tau);
+        let p = eph.position_ecef_m(&t_tx);
+        // into the Earth-fixed frame of the reception time
+        let (s, c) = (OMEGA_E_RADPS * tau).sin_cos();
+        sat = Vector3::new(c * p.x + s * p.y, -s * p.x + c * p.y, p.z);
+        tau = (sat - rx).norm() / C_MPS;
+    }
+    Geometry {
+        sat_ecef_m: sat,
+        range_m: (sat - rx).norm(),
+        sat_clock_s: eph.clock_s(&t.add_s(-tau)),
+    }
+}
+
+struct Measured {
+    obs: SatObs,
+    record: SatRecord,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn measure(
+    w: &World,
+    eph: &GpsEphemeris,
+    geo: &Geometry,
+    rx: &Vector3<f64>,
+    t: &GpsTime,
+    (az, el): (f64, f64),
+    t_s: f64,
+    (bias_s, drift): (f64, f64),
+    tr: &mut Track,
+    rng: &mut ChaCha8Rng,
+    dt: f64,
+) -> Measured {
+    let e = &w.s.errors;
+    let lla = Lla::from_ecef(rx);
+    let normal = |rng: &mut ChaCha8Rng| -> f64 { StandardNormal.sample(rng) };
+    if !tr.gm_started {
+        for g in tr.gm.iter_mut() {
+            *g = normal(rng);
+        }
+        tr.gm_started = true;
+    }
+    if tr.since_s.is_none() {
+        tr.since_s = Some(t_s);
+        tr.ambiguity_cycles = (normal(rng) * 1e6).round();
+    }
+    let taus = [e.multipath_tau_s, e.sis_tau_s, e.iono_tau_s, e.tropo_tau_s];
+    for (g, tau) in tr.gm.iter_mut().zip(taus) {
+        let phi = (-dt / tau).exp();
+        *g = phi * *g + (1.0 - phi * phi).sqrt() * normal(rng);
+    }
+    let iono_model = if e.iono {
+        w.iono.delay(lla.lat_rad, lla.lon_rad, az, el, t.tow_s).delay_m
+    } else {
+        0.0
+    };
+    let cal = t.to_calendar(0.0);
+    let doy = coastnav_core::gnss::time::day_of_year(cal.year, cal.month, cal.day) as f64;
+    let tropo_model = if e.tropo {
+        tropo_mops(lla.lat_rad, lla.height_m, doy, el).delay_m
+    } else {
+        0.0
+    };
+    let sigma_mp = if e.multipath {
+        ErrorModel::sigma_multipath_m(el)
+    } else {
+        0.0
+    };
+    let iono_sigma = if e.iono {
+        e.iono_residual_vert_m * obliquity(el)
+    } else {
+        0.0
+    };
+    let tropo_sigma = if e.tropo {
+        e.tropo_residual_zenith_m * coastnav_core::gnss::corrections::tropo_mapping(el)
+    } else {
+        0.0
+    };
+    let [g_mp, g_sis, g_iono, g_tropo] = tr.gm;
+    let iono_res = iono_sigma * g_iono;
+    let common = g_sis * e.sis_sigma_m + tropo_sigma * g_tropo;
+    let code_noise = e.code_noise_m * normal(rng);
+    let fault: f64 =
+        w.s.faults
+            .iter()
+            .filter(|f| f.prn == eph.prn)
+            .map(|f| f.error_m(t_s))
+            .sum();
+    let fault_on_carrier: f64 =
+        w.s.faults
+            .iter()
+            .filter(|f| f.prn == eph.prn && f.on_carrier)
+            .map(|f| f.error_m(t_s))
+            .sum();
+    let clock_m = C_MPS * (bias_s - geo.sat_clock_s);
+    let iono_total = iono_model + iono_res;
+    let error = iono_res + common + sigma_mp * g_mp + code_noise + fault;
+    let pseudorange = geo.range_m + clock_m + iono_model + tropo_model + error;
+    let carrier_m =
+        geo.range_m + clock_m - iono_total + tropo_model + common + fault_on_carrier + e.carrier_noise_m * normal(rng);
+    let range_rate = range_rate_mps(eph, rx, t);
+    let doppler = -(range_rate + C_MPS * drift) / L1_WAVELENGTH_M + 0.02 * normal(rng);
+    let sigma =
+        (e.code_noise_m.powi(2) + sigma_mp.powi(2) + e.sis_sigma_m.powi(2) + iono_sigma.powi(2) + tropo_sigma.powi(2))
+            .sqrt();
+    let obs = SatObs {
+        prn: eph.prn,
+        pseudorange_m: pseudorange,
+        carrier_cycles: Some(carrier_m / L1_WAVELENGTH_M + tr.ambiguity_cycles),
+        doppler_hz: Some(doppler),
+        cno_dbhz: (32.0 + 18.0 * el.sin()).round(),
+        pr_sigma_m: Some(0.32),
+        lock_time_s: Some((t_s - tr.since_s.unwrap_or(t_s)).min(MAX_LOCK_S)),
+    };
+    let record = SatRecord {
+        prn: eph.prn,
+        el_rad: el,
+        az_rad: az,
+        range_m: geo.range_m,
+        sat_clock_s: geo.sat_clock_s,
+        iono_model_m: iono_model,
+        tropo_model_m: tropo_model,
+        error_m: error,
+        sigma_m: sigma,
+        fault_m: fault,
+        pseudorange_m: pseudorange,
+    };
+    Measured { obs, record }
+}
+
+/// d(range)/dt by a central difference of the geometry over +-0.5 s (satellite and
+/// Earth rotation; the receiver is taken at rest over that second).
+fn range_rate_mps(eph: &GpsEphemeris, rx: &Vector3<f64>, t: &GpsTime) -> f64 {
+    let h = 0.5;
+    (geometry(eph, rx, &t.add_s(h)).range_m - geometry(eph, rx, &t.add_s(-h)).range_m) / (2.0 * h)
+}

@@ -1,5 +1,0 @@
-//! Sources of observations and navigation data. Each produces [`crate::obs::IngestEvent`]s.
-
-pub mod rinex;
-pub mod source;
-pub mod ubx;
