@@ -121,7 +121,7 @@ pub struct FrequencyStepSpec {
     pub step_s_per_s: f64,
 }
 
-/// The error budget added to each pseudorange (shared/design/measurement-model.md).
+/// The error budget added to each pseudorange (docs/measurement-model.md).
 /// Correlated terms are first-order Gauss-Markov processes with the given time constants.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -56,7 +56,7 @@ pub struct SatState {
     pub ura_m: f64,
 }
 
-/// Kepler's equation tolerance (measurement-model.md: iterate to 1e-12 rad).
+/// Kepler's equation tolerance (docs/measurement-model.md: iterate to 1e-12 rad).
 const KEPLER_TOL_RAD: f64 = 1e-12;
 const KEPLER_MAX_ITER: usize = 30;
 

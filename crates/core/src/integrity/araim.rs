@@ -1,4 +1,4 @@
-//! ARAIM multiple-hypothesis solution separation (MHSS, shared/design/integrity.md
+//! ARAIM multiple-hypothesis solution separation (MHSS, docs/integrity.md
 //! section 2): fault detection, protection levels, effective monitor threshold and
 //! sigma_acc of one epoch, after the EU-US ARAIM Airborne Algorithm Description
 //! Document (ADD) v3.1 (WG-C ARAIM Technical Subgroup, 2019) and Blanch et al.,

@@ -1,4 +1,4 @@
-//! Residual-based RAIM on the epoch's weighted least squares (shared/design/
+//! Residual-based RAIM on the epoch's weighted least squares (docs/
 //! integrity.md): the chi-square test of the weighted residuals, with the
 //! filter's predicted clock as one more row in clock-aided mode (one more
 //! degree of freedom: detection with four satellites), the row most likely at

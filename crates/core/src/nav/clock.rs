@@ -1,7 +1,7 @@
 //! The receiver clock model of the clock-aided filter: the two-state stochastic
 //! clock (phase b_s, frequency d_s) and the two-state deterministic clock
 //! (bias b_d, drift d_d), in metres and m/s (fractional-frequency variances
-//! times c^2). See `shared/design/clock-model.md`.
+//! times c^2). See `docs/clock-model.md`.
 //!
 //! # What the frequency state is
 //! The oscillator's fractional frequency has the one-sided PSD

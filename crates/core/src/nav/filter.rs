@@ -1,5 +1,5 @@
 //! The filter: ECEF position plus the paper's four-state receiver clock
-//! [b_s, d_s, b_d, d_d] (shared/design/clock-model.md), and one more state for
+//! [b_s, d_s, b_d, d_d] (docs/clock-model.md), and one more state for
 //! the common mode of the pseudorange errors that persist for minutes. Position
 //! has no dynamic model by default (`snapshot`: it is re-estimated every epoch),
 //! so the clock alone carries information across epochs: it enters each epoch's

@@ -1,4 +1,4 @@
-//! The GPS L1 C/A measurement model (shared/design/measurement-model.md):
+//! The GPS L1 C/A measurement model (docs/measurement-model.md):
 //! satellite states at transmit time, corrections, line of sight and sigmas.
 
 use nalgebra::Vector3;

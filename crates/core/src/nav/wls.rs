@@ -9,7 +9,7 @@ use crate::gnss::corrections::KlobucharParams;
 use crate::gnss::time::GpsTime;
 use crate::obs::MAX_SV;
 
-/// Convergence: stop when the position/clock step is below this, m (measurement-model.md).
+/// Convergence: stop when the position/clock step is below this, m (docs/measurement-model.md).
 const CONVERGED_M: f64 = 1e-4;
 /// Gauss-Newton from the geocentre needs 5-7 steps; more means it is not converging.
 const MAX_ITER: usize = 20;
