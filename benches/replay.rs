@@ -13,11 +13,11 @@ use coastnav::replay::{Replay, ReplayOptions};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 
 fn data(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(rel)
 }
 
 fn zimm_replay(c: &mut Criterion) {
-    let obs = data("goGPS_MATLAB/zimm0010.21o");
+    let obs = data("goGPS_MATLAB/zimm0010.21o.gz");
     let nav = vec![data("nav-solutions_data/cbw10010.21n")];
     let opts = ReplayOptions::default();
     let mut g = c.benchmark_group("zimm");

@@ -63,10 +63,10 @@ fn rtklib_pos(name: &str) -> Vec<Vector3<f64>> {
 }
 
 /// ZIMM (IGS, Zimmerwald) on 2021-01-01 with CBW1's broadcast nav; reference from
-/// CODE clock headers interpolated to the day (shared/data/PROVENANCE.md).
+/// CODE clock headers interpolated to the day (tests/data/PROVENANCE.md).
 #[test]
 fn zimm_day_beats_rtklib() {
-    let r = replay("goGPS_MATLAB/zimm0010.21o", "nav-solutions_data/cbw10010.21n", 5.0);
+    let r = replay("goGPS_MATLAB/zimm0010.21o.gz", "nav-solutions_data/cbw10010.21n", 5.0);
     let (h95, v95) = h95_v95(&r.fixes, Vector3::new(4_331_296.838, 567_556.163, 4_633_134.116));
     eprintln!(
         "ZIMM: {} epochs, {} fixes, H95 {h95:.3} m, V95 {v95:.3} m",
@@ -88,7 +88,7 @@ fn zimm_day_beats_rtklib() {
 fn esbc_day_from_crx_gz() {
     let r = replay(
         "nav-solutions_data/ESBC00DNK_R_20201770000_01D_30S_MO.crx.gz",
-        "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx",
+        "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz",
         5.0,
     );
     let marker = Vector3::new(3582105.291, 532589.7313, 5232754.8054);
@@ -170,7 +170,7 @@ fn static_receivers_scatter_no_worse_than_rtklib() {
 
 #[test]
 fn geodetic_output_of_zimm_fix() {
-    let r = replay("goGPS_MATLAB/zimm0010.21o", "nav-solutions_data/cbw10010.21n", 5.0);
+    let r = replay("goGPS_MATLAB/zimm0010.21o.gz", "nav-solutions_data/cbw10010.21n", 5.0);
     let lla = Lla::from_ecef(r.fixes.last().unwrap());
     assert!((lla.lat_deg() - 46.877_1).abs() < 1e-4);
     assert!((lla.lon_deg() - 7.465_3).abs() < 1e-4);

@@ -40,7 +40,7 @@ static GLOBAL: Counting = Counting;
 
 /// The ZIMM day's epochs and its broadcast ephemerides.
 fn zimm() -> (Vec<coastnav::obs::EpochObs>, NavStore) {
-    let epochs = ObsReader::open(&common::data("goGPS_MATLAB/zimm0010.21o"))
+    let epochs = ObsReader::open(&common::data("goGPS_MATLAB/zimm0010.21o.gz"))
         .unwrap()
         .map(Result::unwrap)
         .collect();

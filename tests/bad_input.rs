@@ -25,10 +25,10 @@ use proptest::test_runner::{Config as ProptestConfig, TestRunner};
 
 use common::data;
 
-const COLDSTART: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.ubx";
-const GNSS_1730: &str = "rtklibexplorer_GNSS_IMU/gnss_1730.ubx";
+const COLDSTART: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.ubx.gz";
+const GNSS_1730: &str = "rtklibexplorer_GNSS_IMU/gnss_1730.ubx.gz";
 const GPSD_M8T: &str = "gpsd/ublox-neo-m8t.log";
-const ZIMM_OBS: &str = "goGPS_MATLAB/zimm0010.21o";
+const ZIMM_OBS: &str = "goGPS_MATLAB/zimm0010.21o.gz";
 const CBW_NAV: &str = "nav-solutions_data/cbw10010.21n";
 
 /// Snapshot fixes depend on the epoch alone: equal to this, m.
@@ -294,7 +294,7 @@ fn clean(rel: &'static str) -> &'static Clean {
     };
     cell.get_or_init(|| {
         let path = data(rel);
-        let bytes = std::fs::read(&path).unwrap();
+        let bytes = common::data_bytes(rel);
         let frames = frames(&bytes);
         let (snapshot, summary) = replay(&path, &[], false);
         let (smoothed, _) = replay(&path, &[], true);
@@ -745,7 +745,7 @@ fn gpsd_log_with_comments_and_cut_frame() {
 /// The same epoch solved from a fresh engine and after the previous epoch.
 #[test]
 fn snapshot_fix_does_not_depend_on_the_previous_epoch() {
-    let (events, _) = decode_whole(&std::fs::read(data(COLDSTART)).unwrap());
+    let (events, _) = decode_whole(&common::data_bytes(COLDSTART));
     let mut nav = NavStore::new();
     let cfg = options(false).solver;
     let mut warm = Engine::new(cfg);
@@ -924,7 +924,7 @@ fn rinex_obs_cut_mid_epoch() {
     let (clean, clean_summary) = replay(&obs, &navs, false);
     assert_eq!(clean.len(), 2880);
     assert!(clean_summary.stopped_early.is_none());
-    let text = std::fs::read(&obs).unwrap();
+    let text = common::data_bytes(ZIMM_OBS);
     // the epoch of 12:00:00: 10 satellites of two lines each after the epoch line
     let head = b"\n 21  1  1 12  0  0.0000000  0 10G07";
     let epoch_at = text.windows(head.len()).position(|w| w == head).unwrap() + 1;
@@ -1004,7 +1004,7 @@ fn decode_chunked(bytes: &[u8], rng: &mut Rng, max_chunk: usize) -> (Vec<IngestE
 #[test]
 fn chunking_does_not_change_the_events() {
     for rel in [COLDSTART, GPSD_M8T] {
-        let bytes = std::fs::read(data(rel)).unwrap();
+        let bytes = common::data_bytes(rel);
         let (whole, counts) = decode_whole(&bytes);
         assert!(!whole.is_empty());
         let mut rng = Rng::new(42);
@@ -1068,7 +1068,7 @@ fn fuzz_input(frames_of_log: &[(u8, u8, &[u8])], rng: &mut Rng) -> Vec<u8> {
 /// through a session with real ephemerides never panic.
 #[test]
 fn fuzzed_frames_never_panic() {
-    let log = std::fs::read(data(COLDSTART)).unwrap();
+    let log = common::data_bytes(COLDSTART);
     let fr = frames(&log);
     let kinds: Vec<(u8, u8, &[u8])> = fr
         .iter()

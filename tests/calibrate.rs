@@ -23,9 +23,9 @@ use serde_json::Value;
 
 use common::data;
 
-const ZIMM_OBS: &str = "goGPS_MATLAB/zimm0010.21o";
+const ZIMM_OBS: &str = "goGPS_MATLAB/zimm0010.21o.gz";
 const CBW_NAV: &str = "nav-solutions_data/cbw10010.21n";
-const COLDSTART: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.ubx";
+const COLDSTART: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.ubx.gz";
 const TAUS: [f64; 3] = [10.0, 100.0, 300.0];
 
 fn shipped(name: &str) -> PathBuf {

@@ -14,9 +14,9 @@ use serde_json::Value;
 
 use common::{coastnav, data, ecef_of};
 
-const ZIMM_OBS: &str = "goGPS_MATLAB/zimm0010.21o";
+const ZIMM_OBS: &str = "goGPS_MATLAB/zimm0010.21o.gz";
 const CBW_NAV: &str = "nav-solutions_data/cbw10010.21n";
-const COLDSTART: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.ubx";
+const COLDSTART: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.ubx.gz";
 /// ZIMM, IGS coordinate (m, ECEF).
 const ZIMM_ECEF: [f64; 3] = [4331296.838, 567556.163, 4633134.116];
 const C_MPS: f64 = 299_792_458.0;

@@ -165,7 +165,7 @@ fn clock_jumps_are_absorbed() {
 /// same sign, drift within 5%, bias offset constant to a few metres.
 #[test]
 fn coldstart_clock_tracks_nav_clock() {
-    let path = common::data("nav-solutions_data/16dBatt_no_interference_coldstart.ubx");
+    let path = common::data("nav-solutions_data/16dBatt_no_interference_coldstart.ubx.gz");
     let mut session = Session::new(engine("tcxo-unknown"), NavStore::new());
     let mut receiver = Vec::new();
     let mut ours = Vec::new();
@@ -529,14 +529,14 @@ fn calibrated_real_clocks_never_harm() {
     for (name, obs, nav, reference) in [
         (
             "ZIMM",
-            "goGPS_MATLAB/zimm0010.21o",
+            "goGPS_MATLAB/zimm0010.21o.gz",
             "nav-solutions_data/cbw10010.21n",
             Vector3::new(4_331_296.838, 567_556.163, 4_633_134.116),
         ),
         (
             "ESBC",
             "nav-solutions_data/ESBC00DNK_R_20201770000_01D_30S_MO.crx.gz",
-            "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx",
+            "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz",
             esbc_arp,
         ),
     ] {

@@ -19,6 +19,7 @@ use coastnav::sim::generate::simulate;
 use coastnav::sim::scenario::Scenario;
 use serde_json::Value;
 
+mod common;
 #[path = "common/daemon.rs"]
 mod harness;
 use harness::{pty, retry, spawn_run, unix, wait_for_log, wait_with_limit, Daemon, RUN_LIMIT, STARTUP};
@@ -649,29 +650,18 @@ fn recorded(dir: &Path) -> Vec<u8> {
     files.iter().flat_map(|f| std::fs::read(f).unwrap()).collect()
 }
 
-/// Where a program is on PATH. In CI (`CI` set) the gpsd clients must be there
-/// (`.ci/run` installs Debian's gpsd-clients and python3-gps); elsewhere the test
-/// says it cannot run and passes only then.
-fn tool(name: &str) -> Option<PathBuf> {
-    let found =
-        std::env::var_os("PATH").and_then(|p| std::env::split_paths(&p).map(|d| d.join(name)).find(|f| f.is_file()));
-    if found.is_none() {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "{name} missing in CI: .ci/run installs it"
-        );
-        eprintln!("{name} not installed: skipped (CI installs it)");
-    }
-    found
-}
-
 /// Real gpsd clients against the daemon: `gpspipe -w` sees VERSION, DEVICES,
 /// WATCH, then TPV (mode 3, the position of `coastnav replay`'s line of the same
 /// time) and SKY; `gpspipe -r` gets NMEA whose checksums verify; the Python `gps`
-/// client (its WATCH has no trailing `;`) reads TPV reports.
+/// client (its WATCH has no trailing `;`) reads TPV reports. In CI (`CI` set) both
+/// clients must be there (`.ci/run` installs gpsd-clients and python3-gps); elsewhere
+/// a missing one is reported on stderr as `SKIPPED:` (see `common::require_tool`).
 #[test]
 fn real_gpsd_clients() {
-    let Some(gpspipe) = tool("gpspipe") else { return };
+    const TEST: &str = "daemon::real_gpsd_clients";
+    let Some(gpspipe) = common::require_tool(TEST, "gpspipe", "gpsd-clients") else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
     let ubx = session(dir.path(), 40.0);
     let sock = dir.path().join("coastnav.sock");
@@ -684,13 +674,13 @@ fn real_gpsd_clients() {
         std::thread::spawn(move || cmd.output().unwrap())
     };
     let (json_pipe, nmea_pipe) = (pipe("-w"), pipe("-r"));
-    let python = tool("python3").filter(|_| Path::new("/usr/bin/python3").exists());
-    let py = python.map(|_| {
+    let python = common::require_python_module(TEST, "gps", "python3-gps");
+    let py = python.map(|python| {
         let (host, port) = addr.rsplit_once(':').unwrap();
         let script = format!(
             "import gps\ns = gps.gps(host='{host}', port={port}, mode=gps.WATCH_ENABLE | gps.WATCH_JSON)\nn = 0\nfor r in s:\n    if r['class'] == 'TPV' and r.get('mode') == 3:\n        n += 1\n        print('TPV', r['lat'], r['lon'])\n    if n == 3:\n        break\n"
         );
-        std::thread::spawn(move || Command::new("/usr/bin/python3").args(["-c", &script]).output().unwrap())
+        std::thread::spawn(move || Command::new(python).args(["-c", &script]).output().unwrap())
     });
     let out = json_pipe.join().unwrap();
     assert!(
@@ -755,9 +745,7 @@ fn real_gpsd_clients() {
 /// the daemon's lines equal `coastnav replay` of the same bytes.
 #[test]
 fn real_log_at_its_real_rate_through_a_pty() {
-    let log = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/nav-solutions_data/16dBatt_no_interference_coldstart.ubx");
-    let all = std::fs::read(&log).expect("the shared data set beside the checkout");
+    let all = common::data_bytes("nav-solutions_data/16dBatt_no_interference_coldstart.ubx.gz");
     let chunks = epochs_of(&all);
     let bytes: Vec<u8> = chunks[..41].concat();
     let dir = tempfile::tempdir().unwrap();

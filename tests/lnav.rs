@@ -10,9 +10,9 @@ use coastnav::gnss::ephemeris::GpsEphemeris;
 use coastnav::gnss::lnav::{LnavDecoder, LnavError, LnavOutput, LnavStats, WordPolarity};
 use coastnav::ingest::rinex::nav::{read_nav, NavData};
 
-const COLDSTART_UBX: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.ubx";
+const COLDSTART_UBX: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.ubx.gz";
 const COLDSTART_NAV: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.nav";
-const X20P_UBX: &str = "rtklibexplorer_GNSS_IMU/gnss_1730.ubx";
+const X20P_UBX: &str = "rtklibexplorer_GNSS_IMU/gnss_1730.ubx.gz";
 /// GPS week of 2025-04-25, the cold-start recording.
 const COLDSTART_WEEK: u32 = 2363;
 
@@ -31,7 +31,7 @@ fn gps_frames(rel: &str) -> Vec<Frame> {
 }
 
 fn gps_frames_of(rel: &str, l1ca_only: bool) -> Vec<Frame> {
-    let bytes = std::fs::read(common::data(rel)).expect("read ubx file");
+    let bytes = common::data_bytes(rel);
     let mut parser = ublox::ParserBuilder::new().with_vec_buffer();
     let mut frames = Vec::new();
     let mut it = parser.consume_ubx(&bytes);

@@ -14,7 +14,7 @@ use coastnav::ingest::rinex::nav::read_nav;
 use nalgebra::Vector3;
 
 const SP3: &str = "nav-solutions_data/GRG0MGXFIN_20201770000_01D_15M_ORB.SP3";
-const NAV: &str = "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx";
+const NAV: &str = "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz";
 
 /// SP3 "bad or absent" clock value, microseconds.
 const SP3_BAD_CLOCK_US: f64 = 999_999.0;

@@ -265,13 +265,13 @@ fn real_fault_on_geonet_0759() {
 fn no_alarms_on_zimm_and_esbc() {
     for (obs, nav, reference) in [
         (
-            "goGPS_MATLAB/zimm0010.21o",
+            "goGPS_MATLAB/zimm0010.21o.gz",
             "nav-solutions_data/cbw10010.21n",
             Vector3::new(4_331_296.838, 567_556.163, 4_633_134.116),
         ),
         (
             "nav-solutions_data/ESBC00DNK_R_20201770000_01D_30S_MO.crx.gz",
-            "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx",
+            "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz",
             Vector3::new(3582105.291, 532589.7313, 5232754.8054),
         ),
     ] {

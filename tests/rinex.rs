@@ -1,5 +1,5 @@
-//! Integration tests of the RINEX readers on real data in `../shared/data` (relative to the
-//! crate). Reference figures were taken from the files themselves, by an independent parse
+//! Integration tests of the RINEX readers on real data in `tests/data` (provenance in
+//! `tests/data/PROVENANCE.md`). Reference figures were taken from the files themselves, by an independent parse
 //! (Python) and, for CRINEX, from RNXCMP crx2rnx 4.1.0 output (Python package `hatanaka`
 //! 2.8.1); the tests do not run any of those tools.
 
@@ -14,16 +14,10 @@ use coastnav::ingest::rinex::{decode_text, open_text, RinexError};
 use coastnav::obs::EpochObs;
 use proptest::prelude::*;
 
-/// A data file under `../shared/data`; fails loudly (never skips) when it is missing.
+/// A data file under `tests/data`; fails loudly (never skips) when it is missing.
 fn data(rel: &str) -> PathBuf {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
-        .join(rel);
-    assert!(
-        p.exists(),
-        "test data {} is missing: the RINEX tests need ../shared/data next to the crate",
-        p.display()
-    );
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(rel);
+    assert!(p.exists(), "test data {} is missing from the checkout", p.display());
     p
 }
 
@@ -56,7 +50,7 @@ fn fnv1a64(h: &mut u64, data: &[u8]) {
 #[test]
 fn zimm_rinex211_full_day() {
     let t0 = Instant::now();
-    let (epochs, r) = read_all(&data("goGPS_MATLAB/zimm0010.21o"));
+    let (epochs, r) = read_all(&data("goGPS_MATLAB/zimm0010.21o.gz"));
     eprintln!("ZIMM parsed in {:?}", t0.elapsed());
     assert_eq!(epochs.len(), 2880);
     assert_eq!(epochs[0].time, GpsTime::new(2138, 432_000.0));
@@ -341,7 +335,7 @@ fn nav_rinex211_cbw1() {
 
 #[test]
 fn nav_rinex305_mixed_esbc() {
-    let d = read_nav(&data("nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx")).unwrap();
+    let d = read_nav(&data("nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz")).unwrap();
     assert_eq!(d.ephemerides.len(), 257);
     // E 1602 + R 510 + C 357 + J 15 + S 2130 records of other systems.
     assert_eq!(d.skipped.non_gps_records, 1602 + 510 + 357 + 15 + 2130);

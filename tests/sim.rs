@@ -189,8 +189,8 @@ fn static_tcxo_errors_match_the_configured_noise() {
 /// frequency step and a total outage, through replay.
 #[test]
 fn nav_file_orbits_moving_receiver_and_outage() {
-    let nav = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/nav-solutions_data/cbw10010.21n");
-    assert!(nav.exists(), "shared data missing: {}", nav.display());
+    let nav = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/nav-solutions_data/cbw10010.21n");
+    assert!(nav.exists(), "test data missing: {}", nav.display());
     let text = format!(
         r#"
 name = "moving"

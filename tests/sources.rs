@@ -16,9 +16,10 @@ use serialport::{SerialPort, TTYPort};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::sync::{mpsc, watch};
 
+/// The cold-start u-blox log, stored gzipped in tests/data.
 const LOG: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/nav-solutions_data/16dBatt_no_interference_coldstart.ubx"
+    "/tests/data/nav-solutions_data/16dBatt_no_interference_coldstart.ubx.gz"
 );
 /// Longest wait for any one event; a healthy run takes milliseconds.
 const EVENT_WAIT: Duration = Duration::from_secs(10);
@@ -103,7 +104,7 @@ fn pty() -> (TTYPort, TTYPort, PathBuf) {
 }
 
 fn real_log(max_bytes: usize) -> Vec<u8> {
-    let mut data = std::fs::read(LOG).expect("UBX log");
+    let mut data = coastnav::sim::gunzip(&std::fs::read(LOG).expect("UBX log")).expect("gunzip UBX log");
     data.truncate(max_bytes);
     data
 }

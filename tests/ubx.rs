@@ -75,7 +75,7 @@ fn check_against_nav_pvt(rel: &str, max_median_m: f64) {
 
 #[test]
 fn coldstart_log_matches_receiver_fix() {
-    check_against_nav_pvt("nav-solutions_data/16dBatt_no_interference_coldstart.ubx", 3.0);
+    check_against_nav_pvt("nav-solutions_data/16dBatt_no_interference_coldstart.ubx.gz", 3.0);
 }
 
 /// Only four GPS ephemerides can be decoded from this 134-s log and it holds no
@@ -85,12 +85,12 @@ fn coldstart_log_matches_receiver_fix() {
 /// guards that figure; the 3 m is not reachable from GPS L1 alone here.
 #[test]
 fn x20p_walk_log_matches_receiver_fix() {
-    check_against_nav_pvt("rtklibexplorer_GNSS_IMU/gnss_1730.ubx", 9.0);
+    check_against_nav_pvt("rtklibexplorer_GNSS_IMU/gnss_1730.ubx.gz", 9.0);
 }
 
 #[test]
 fn stream_ephemerides_are_decoded() {
-    let mut src = UbxFile::open(&data("nav-solutions_data/16dBatt_no_interference_coldstart.ubx")).unwrap();
+    let mut src = UbxFile::open(&data("nav-solutions_data/16dBatt_no_interference_coldstart.ubx.gz")).unwrap();
     let ephs = src
         .by_ref()
         .filter(|e| matches!(e, Ok(IngestEvent::Ephemeris(_))))

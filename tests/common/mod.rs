@@ -1,23 +1,69 @@
 //! Helpers shared by the integration tests: data paths and error statistics.
 #![allow(dead_code)]
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
 use coastnav::gnss::geodesy::{EnuFrame, Lla};
 use nalgebra::Vector3;
 
-/// `../shared/data/<rel>`, failing clearly when the shared data set is missing.
+/// `tests/data/<rel>`: the recordings shipped with the tests (`tests/data/PROVENANCE.md`).
+/// Large text and UBX files are stored gzipped (`NAME.gz`); the readers accept gzip,
+/// and [`data_bytes`] gives their plain bytes.
 pub fn data(rel: &str) -> PathBuf {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
-        .join(rel);
-    assert!(
-        p.exists(),
-        "test data {} missing: the shared data set must sit beside the checkout",
-        p.display()
-    );
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(rel);
+    assert!(p.exists(), "test data {} missing from the checkout", p.display());
     p
+}
+
+/// The plain bytes of `tests/data/<rel>`: gunzipped when the file name ends in `.gz`
+/// (a file stored gzipped here, not one gzipped upstream such as the `.crx.gz`).
+pub fn data_bytes(rel: &str) -> Vec<u8> {
+    let raw = std::fs::read(data(rel)).unwrap_or_else(|e| panic!("read {rel}: {e}"));
+    if rel.ends_with(".gz") && !rel.ends_with(".crx.gz") {
+        coastnav::sim::gunzip(&raw).unwrap_or_else(|e| panic!("gunzip {rel}: {e}"))
+    } else {
+        raw
+    }
+}
+
+/// A program the test needs, from PATH. Missing in CI (`CI` set: `.ci/run` installs
+/// it) the test fails naming the tool and its Debian package; elsewhere it prints a
+/// visible `SKIPPED:` line and the caller skips the part that needs the tool.
+pub fn require_tool(test: &str, name: &str, apt_package: &str) -> Option<PathBuf> {
+    let found =
+        std::env::var_os("PATH").and_then(|p| std::env::split_paths(&p).map(|d| d.join(name)).find(|f| f.is_file()));
+    if found.is_none() {
+        missing(test, name, apt_package);
+    }
+    found
+}
+
+/// A Python module for the system interpreter (`/usr/bin/python3`), as [`require_tool`]:
+/// the interpreter's path when `import module` works there.
+pub fn require_python_module(test: &str, module: &str, apt_package: &str) -> Option<PathBuf> {
+    let python = PathBuf::from("/usr/bin/python3");
+    let ok = Command::new(&python)
+        .args(["-c", &format!("import {module}")])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        missing(test, &format!("python3 module {module}"), apt_package);
+    }
+    ok.then_some(python)
+}
+
+fn missing(test: &str, what: &str, apt_package: &str) {
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "{test}: {what} missing in CI (apt-get install {apt_package}; .ci/run installs it)"
+    );
+    // straight to the process's stderr: libtest captures `eprintln!` of a passing test
+    let _ = writeln!(
+        std::io::stderr(),
+        "SKIPPED: {test}: {what} not installed (apt-get install {apt_package})"
+    );
 }
 
 /// Runs the `coastnav` binary with the defaults a user gets: no RUST_LOG from
