@@ -105,7 +105,7 @@ fn pty() -> (TTYPort, TTYPort, PathBuf) {
 }
 
 fn real_log(max_bytes: usize) -> Vec<u8> {
-    let mut data = coastnav::sim::gunzip(&std::fs::read(LOG).expect("UBX log")).expect("gunzip UBX log");
+    let mut data = coastnav_core::ingest::gzip::gunzip(&std::fs::read(LOG).expect("UBX log")).expect("gunzip UBX log");
     data.truncate(max_bytes);
     data
 }

@@ -22,7 +22,7 @@ pub fn data(rel: &str) -> PathBuf {
 pub fn data_bytes(rel: &str) -> Vec<u8> {
     let raw = std::fs::read(data(rel)).unwrap_or_else(|e| panic!("read {rel}: {e}"));
     if rel.ends_with(".gz") && !rel.ends_with(".crx.gz") {
-        coastnav::sim::gunzip(&raw).unwrap_or_else(|e| panic!("gunzip {rel}: {e}"))
+        coastnav_core::ingest::gzip::gunzip(&raw).unwrap_or_else(|e| panic!("gunzip {rel}: {e}"))
     } else {
         raw
     }
