@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use coastnav_core::gnss::geodesy::{EnuFrame, Lla};
+use coastnav_core::schema::Line;
 use nalgebra::Vector3;
 use serde_json::Value;
 
@@ -39,32 +40,23 @@ fn no_panic(o: &Output) {
     assert!(!all.contains("panicked"), "panic: {all}");
 }
 
-/// JSON lines of a successful run.
-fn lines(s: &str) -> Vec<Value> {
+/// JSON lines of a successful run, read through the schema types; each line
+/// must also write back to exactly its own text (every field is in the types,
+/// with the type the writer gave it).
+fn lines(s: &str) -> Vec<Line> {
     s.lines()
         .enumerate()
         .map(|(i, l)| {
-            let v: Value = serde_json::from_str(l).unwrap_or_else(|e| panic!("line {}: {e}: {l}", i + 1));
-            assert!(v.is_object(), "line {}: not an object", i + 1);
+            let v: Line = serde_json::from_str(l).unwrap_or_else(|e| panic!("line {}: {e}: {l}", i + 1));
+            assert_eq!(
+                serde_json::to_string(&v).unwrap(),
+                l,
+                "line {}: does not round-trip",
+                i + 1
+            );
             v
         })
         .collect()
-}
-
-fn num(v: &Value, path: &str) -> f64 {
-    let mut x = v;
-    for k in path.split('.') {
-        x = x.get(k).unwrap_or_else(|| panic!("no {path} in {v}"));
-    }
-    x.as_f64().unwrap_or_else(|| panic!("{path} is not a number in {v}"))
-}
-
-fn nums<const N: usize>(v: &Value, key: &str) -> [f64; N] {
-    let a = v[key]
-        .as_array()
-        .unwrap_or_else(|| panic!("{key} is not an array in {v}"));
-    assert_eq!(a.len(), N, "{key}: {v}");
-    std::array::from_fn(|i| a[i].as_f64().unwrap_or_else(|| panic!("{key}[{i}] not a number")))
 }
 
 /// `YYYY-MM-DDTHH:MM:SS.sssZ`
@@ -89,109 +81,90 @@ fn is_rfc3339_utc(s: &str) -> bool {
 }
 
 /// Every line against the README schema; returns the fixed lines' ECEF positions.
-fn check_schema(all: &[Value]) -> Vec<Vector3<f64>> {
+fn check_schema(all: &[Line]) -> Vec<Vector3<f64>> {
     let mut fixed = Vec::new();
     for (i, v) in all.iter().enumerate() {
         let at = format!("line {}", i + 1);
-        assert!(v["time"]["week"].is_u64(), "{at}: time.week");
-        num(v, "time.tow_s");
+        assert!(is_rfc3339_utc(&v.time.utc), "{at}: time.utc {}", v.time.utc);
+        let integrity = &v.integrity;
         assert!(
-            is_rfc3339_utc(v["time"]["utc"].as_str().unwrap_or_default()),
-            "{at}: time.utc {}",
-            v["time"]["utc"]
-        );
-        let avail = v["integrity"]["available"]
-            .as_bool()
-            .unwrap_or_else(|| panic!("{at}: integrity.available"));
-        assert!(
-            avail || v["integrity"]["reason"].is_string(),
+            integrity.available || integrity.reason.is_some(),
             "{at}: unavailable integrity without a reason"
         );
-        let mode = v["mode"].as_str().unwrap_or_default();
-        assert!(mode == "snapshot" || mode == "clock-aided", "{at}: mode {mode}");
-        if mode == "clock-aided" {
-            for k in [
-                "bias_sigma_m",
-                "drift_mps",
-                "drift_s_per_s",
-                "drift_sigma_mps",
-                "predicted_bias_m",
-            ] {
-                num(&v["clock"], k);
-            }
+        assert!(v.mode == "snapshot" || v.mode == "clock-aided", "{at}: mode {}", v.mode);
+        if v.mode == "clock-aided" {
+            let c = v
+                .clock
+                .as_ref()
+                .unwrap_or_else(|| panic!("{at}: clock-aided without clock"));
+            let filter_fields = [
+                c.bias_sigma_m,
+                c.drift_mps,
+                c.drift_s_per_s,
+                c.drift_sigma_mps,
+                c.predicted_bias_m,
+            ];
+            assert!(filter_fields.iter().all(Option::is_some), "{at}: clock {c:?}");
         }
-        let sats = v["sats"].as_array().unwrap_or_else(|| panic!("{at}: sats"));
         let mut used = 0;
-        for s in sats {
-            let prn = s["prn"].as_u64().unwrap_or_else(|| panic!("{at}: prn in {s}"));
-            assert!((1..=32).contains(&prn), "{at}: prn {prn}");
-            for k in ["el_deg", "az_deg", "residual_m"] {
-                assert!(s.get(k).is_some_and(|x| x.is_null() || x.is_f64()), "{at}: {k} in {s}");
-            }
-            num(s, "cno_dbhz");
-            if s["used"].as_bool().unwrap_or_else(|| panic!("{at}: used in {s}")) {
+        for s in &v.sats {
+            assert!((1..=32).contains(&s.prn), "{at}: prn {}", s.prn);
+            if s.used {
                 used += 1;
-                assert!(s.get("reason").is_none(), "{at}: reason on a used satellite {s}");
-                let el = num(s, "el_deg");
+                assert!(s.reason.is_none(), "{at}: reason on a used satellite {s:?}");
+                let (el, az) = (s.el_deg.unwrap(), s.az_deg.unwrap());
                 assert!(
-                    (-90.0..=90.0).contains(&el) && (0.0..=360.0).contains(&num(s, "az_deg")),
-                    "{at}: {s}"
+                    (-90.0..=90.0).contains(&el) && (0.0..=360.0).contains(&az),
+                    "{at}: {s:?}"
                 );
-                num(s, "residual_m");
+                assert!(s.residual_m.is_some(), "{at}: used without residual {s:?}");
             } else {
-                let r = s["reason"]
-                    .as_str()
-                    .unwrap_or_else(|| panic!("{at}: unused without reason {s}"));
+                let r = s
+                    .reason
+                    .as_deref()
+                    .unwrap_or_else(|| panic!("{at}: unused without reason {s:?}"));
                 assert!(SAT_REASONS.contains(&r), "{at}: undocumented reason {r:?}");
             }
         }
-        assert_eq!(v["sats_used"].as_u64(), Some(used), "{at}: sats_used");
-        match v["fix"].as_str() {
-            Some("3d") => {
-                assert!(v.get("reason").is_none(), "{at}: reason with a fix");
-                let ecef = Vector3::from(nums::<3>(v, "ecef_m"));
-                let (lat, lon, h) = (num(v, "lat_deg"), num(v, "lon_deg"), num(v, "height_m"));
+        assert_eq!(v.sats_used, used, "{at}: sats_used");
+        match (v.fix.as_ref(), v.position.as_ref()) {
+            ("3d", Some(p)) => {
+                assert!(v.reason.is_none(), "{at}: reason with a fix");
+                let ecef = Vector3::from(p.ecef_m);
                 // the geodetic fields are the same point as ecef_m
                 assert!(
-                    (ecef_of(lat, lon, h) - ecef).norm() < 2e-3,
+                    (ecef_of(p.lat_deg, p.lon_deg, p.height_m) - ecef).norm() < 2e-3,
                     "{at}: lat/lon/height vs ecef_m"
                 );
-                let sigma = nums::<3>(v, "sigma_enu_m");
-                assert!(sigma.iter().all(|s| *s > 0.0), "{at}: sigma {sigma:?}");
-                let (bias_m, bias_s) = (num(v, "clock.bias_m"), num(v, "clock.bias_s"));
                 assert!(
-                    (bias_s * C_MPS - bias_m).abs() < 1e-3 + 1e-9 * bias_m.abs(),
+                    p.sigma_enu_m.iter().all(|s| *s > 0.0),
+                    "{at}: sigma {:?}",
+                    p.sigma_enu_m
+                );
+                let c = v.clock.as_ref().unwrap_or_else(|| panic!("{at}: fix without clock"));
+                assert!(
+                    (c.bias_s * C_MPS - c.bias_m).abs() < 1e-3 + 1e-9 * c.bias_m.abs(),
                     "{at}: clock"
                 );
-                let dop = |k: &str| num(v, &format!("dop.{k}"));
-                let (g, p, hd, vd, t) = (dop("gdop"), dop("pdop"), dop("hdop"), dop("vdop"), dop("tdop"));
+                let d = &p.dop;
                 assert!(
-                    0.0 < hd && hd <= p && vd <= p && p <= g && t <= g,
-                    "{at}: dop {}",
-                    v["dop"]
+                    0.0 < d.hdop && d.hdop <= d.pdop && d.vdop <= d.pdop && d.pdop <= d.gdop && d.tdop <= d.gdop,
+                    "{at}: dop {d:?}"
                 );
                 assert!(used >= 4, "{at}: fix from {used} satellites");
                 fixed.push(ecef);
             }
-            Some("none") => {
-                let r = v["reason"]
-                    .as_str()
+            ("none", None) => {
+                let r = v
+                    .reason
+                    .as_deref()
                     .unwrap_or_else(|| panic!("{at}: no reason for fix none"));
                 assert!(!r.is_empty());
-                for k in [
-                    "ecef_m",
-                    "lat_deg",
-                    "lon_deg",
-                    "height_m",
-                    "sigma_enu_m",
-                    "clock",
-                    "dop",
-                ] {
-                    assert!(v.get(k).is_none(), "{at}: {k} without a fix");
-                }
+                // the round trip in `lines` shows these were absent on the wire, not null
+                assert!(v.clock.is_none(), "{at}: clock without a fix");
                 assert_eq!(used, 0, "{at}");
             }
-            other => panic!("{at}: fix {other:?}"),
+            (fix, p) => panic!("{at}: fix {fix:?} with position {p:?}"),
         }
     }
     fixed
@@ -223,21 +196,19 @@ fn replay_zimm_writes_the_documented_lines() {
     assert!(fixed.len() > 2000, "{} fixes", fixed.len());
 
     // time: the first epoch, 30-s steps; GPS - UTC = 18 s
-    assert_eq!(all[0]["time"]["week"], 2138);
-    assert_eq!(num(&all[0], "time.tow_s"), 432_000.0);
-    assert_eq!(all[0]["time"]["utc"], "2020-12-31T23:59:42.000Z");
-    assert_eq!(all[2879]["time"]["utc"], "2021-01-01T23:59:12.000Z");
-    assert!(all
-        .windows(2)
-        .all(|w| num(&w[1], "time.tow_s") - num(&w[0], "time.tow_s") == 30.0));
+    assert_eq!(all[0].time.week, 2138);
+    assert_eq!(all[0].time.tow_s, 432_000.0);
+    assert_eq!(all[0].time.utc, "2020-12-31T23:59:42.000Z");
+    assert_eq!(all[2879].time.utc, "2021-01-01T23:59:12.000Z");
+    assert!(all.windows(2).all(|w| w[1].time.tow_s - w[0].time.tow_s == 30.0));
 
     // position: the first fix within 10 m of ZIMM, in ECEF and in lat/lon/height
     let zimm = Vector3::from(ZIMM_ECEF);
     let zimm_lla = Lla::from_ecef(&zimm);
     assert!((zimm_lla.lat_deg() - 46.8771).abs() < 1e-3 && (zimm_lla.lon_deg() - 7.4653).abs() < 1e-3);
     assert!((zimm_lla.height_m - 956.0).abs() < 2.0);
-    let first = all.iter().find(|v| v["fix"] == "3d").unwrap();
-    let (lat, lon, h) = (num(first, "lat_deg"), num(first, "lon_deg"), num(first, "height_m"));
+    let first = all.iter().find_map(Line::fixed).unwrap();
+    let (lat, lon, h) = (first.lat_deg, first.lon_deg, first.height_m);
     let north_m = (lat - zimm_lla.lat_deg()).to_radians() * 6_371_000.0;
     let east_m = (lon - zimm_lla.lon_deg()).to_radians() * 6_371_000.0 * lat.to_radians().cos();
     assert!(
@@ -245,7 +216,7 @@ fn replay_zimm_writes_the_documented_lines() {
         "first fix {north_m:.1} m N, {east_m:.1} m E of ZIMM"
     );
     assert!((h - zimm_lla.height_m).abs() < 10.0, "first fix height {h} m");
-    assert!((Vector3::from(nums::<3>(first, "ecef_m")) - zimm).norm() < 10.0);
+    assert!((Vector3::from(first.ecef_m) - zimm).norm() < 10.0);
     // and nearly every fix
     let frame = EnuFrame::at(zimm);
     let far = fixed.iter().filter(|p| frame.enu_of_point(p).norm() > 10.0).count();
@@ -264,13 +235,12 @@ fn replay_ubx_carries_the_receivers_own_fix() {
     assert!(fixed.len() > 500, "{} fixes", fixed.len());
     let mut with = 0;
     for v in &all {
-        let Some(rf) = v.get("receiver_fix") else { continue };
+        let Some(rf) = &v.receiver_fix else { continue };
         with += 1;
-        let (lat, lon, h) = (num(rf, "lat_deg"), num(rf, "lon_deg"), num(rf, "height_m"));
-        assert_eq!(rf.as_object().unwrap().len(), 3, "receiver_fix keys: {rf}");
-        if v["fix"] == "3d" {
+        let (lat, lon, h) = (rf.lat_deg, rf.lon_deg, rf.height_m);
+        if let Some(p) = v.fixed() {
             // the receiver's fix and ours are the same place, give or take the errors
-            let ours = Vector3::from(nums::<3>(v, "ecef_m"));
+            let ours = Vector3::from(p.ecef_m);
             let d = EnuFrame::at(ecef_of(lat, lon, h)).enu_of_point(&ours);
             assert!(d.x.hypot(d.y) < 50.0 && d.z.abs() < 100.0, "ours vs receiver: {d:?}");
         }

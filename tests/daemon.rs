@@ -15,6 +15,7 @@ use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use coastnav_core::schema::Line;
 use coastnav_sim::generate::simulate;
 use coastnav_sim::scenario::Scenario;
 use serde_json::Value;
@@ -72,10 +73,13 @@ fn replay_jsonl(file: &Path) -> Vec<u8> {
     std::fs::read(&out).unwrap()
 }
 
-/// A native-socket subscriber collecting every line as JSON until the daemon closes.
-fn native_subscriber(sock: &Path) -> std::thread::JoinHandle<Vec<Value>> {
+/// A native-socket subscriber collecting every line (the schema types) until the daemon closes.
+fn native_subscriber(sock: &Path) -> std::thread::JoinHandle<Vec<Line>> {
     let native = unix(sock);
-    std::thread::spawn(move || BufReader::new(native).lines().map(|l| json(&l.unwrap())).collect())
+    std::thread::spawn(move || {
+        let parse = |l: String| serde_json::from_str(&l).unwrap_or_else(|e| panic!("{e}: {l}"));
+        BufReader::new(native).lines().map(|l| parse(l.unwrap())).collect()
+    })
 }
 
 fn tcp(addr: &str) -> TcpStream {
@@ -204,16 +208,18 @@ fn gpsd_protocol_requests_and_reports() {
     let epochs = native.len();
     assert_eq!(epochs as u64, stopped_count(&stderr, "epochs"));
     assert!(epochs >= 29, "{epochs} epochs");
-    let by_time: HashMap<&str, &Value> = native.iter().map(|v| (v["time"]["utc"].as_str().unwrap(), v)).collect();
+    let by_time: HashMap<&str, &Line> = native.iter().map(|v| (v.time.utc.as_str(), v)).collect();
 
     let (nmea, objects): (Vec<&String>, Vec<&String>) = a_lines.iter().partition(|l| l.starts_with('$'));
     let objects: Vec<Value> = objects.iter().map(|l| json(l)).collect();
     let class_count = |v: &[Value], c: &str| v.iter().filter(|o| o["class"] == c).count();
     for o in objects.iter().filter(|o| o["class"] == "TPV") {
-        let n = by_time[o["time"].as_str().unwrap()];
+        let n = by_time[o["time"].as_str().unwrap()]
+            .fixed()
+            .expect("a TPV of mode 3 has a native fix");
         assert_eq!(o["mode"], 3, "{o}");
-        assert_eq!(o["lat"], n["lat_deg"]);
-        assert_eq!(o["lon"], n["lon_deg"]);
+        assert_eq!(o["lat"].as_f64(), Some(n.lat_deg));
+        assert_eq!(o["lon"].as_f64(), Some(n.lon_deg));
     }
     assert_eq!(class_count(&objects, "TPV"), epochs);
     assert_eq!(class_count(&objects, "SKY"), epochs);
@@ -720,8 +726,8 @@ fn real_gpsd_clients() {
     let lines = native.join().unwrap();
     let fixes: Vec<(f64, f64)> = lines
         .iter()
-        .filter(|l| l["fix"] == "3d")
-        .map(|l| (l["lat_deg"].as_f64().unwrap(), l["lon_deg"].as_f64().unwrap()))
+        .filter_map(Line::fixed)
+        .map(|p| (p.lat_deg, p.lon_deg))
         .collect();
     let tpvs: Vec<(f64, f64)> = objects
         .iter()

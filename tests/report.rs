@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 use coastnav::report::stanford::Region;
 use coastnav::report::{self, Reference, ReportError, ReportOptions, Summary};
 use coastnav_core::gnss::geodesy::EnuFrame;
+use coastnav_core::nav::wls::Dop;
+use coastnav_core::schema::Position;
 use coastnav_sim::truth::{Truth, TruthEpoch};
 use nalgebra::Vector3;
 use serde_json::{json, Value};
@@ -35,8 +37,19 @@ fn line(tow_s: f64, enu_m: Option<[f64; 3]>, integrity: Value) -> Value {
                        "sats_used": 0, "integrity": integrity, "sats": [], "unknown_field": [1, 2]});
     if let Some(enu) = enu_m {
         v["fix"] = json!("3d");
-        v["ecef_m"] = json!(at_enu(enu));
         v["sats_used"] = json!(8);
+        // every field of the schema's position (the report reads lines through it)
+        let p = Position {
+            ecef_m: at_enu(enu),
+            lat_deg: 0.0,
+            lon_deg: 0.0,
+            height_m: 0.0,
+            sigma_enu_m: [1.0; 3],
+            dop: Dop::default(),
+        };
+        for (k, x) in serde_json::to_value(p).unwrap().as_object().unwrap() {
+            v[k] = x.clone();
+        }
     }
     v
 }

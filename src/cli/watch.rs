@@ -11,6 +11,8 @@ use serde_json::Value;
 
 use super::watch_client::{EpochView, GpsdEpochs, GPSD_WATCH};
 use crate::config::DaemonConfig;
+use coastnav_core::schema::Line;
+use serde::de::DeserializeOwned;
 
 #[derive(clap::Args)]
 pub struct WatchArgs {
@@ -31,13 +33,13 @@ pub fn run(args: WatchArgs) -> anyhow::Result<ExitCode> {
             s.write_all(GPSD_WATCH.as_bytes())
                 .with_context(|| format!("gpsd at {addr}"))?;
             let mut epochs = GpsdEpochs::default();
-            for_each_object(s, |v| epochs.push(&v).into_iter().try_for_each(&mut print))
+            for_each_object(s, |v: Value| epochs.push(&v).into_iter().try_for_each(&mut print))
                 .and_then(|_| epochs.finish().map_or(Ok(()), &mut print))
         }
         None => {
             let path = args.socket.unwrap_or_else(DaemonConfig::default_socket);
             let s = UnixStream::connect(&path).with_context(|| format!("cannot connect to {}", path.display()))?;
-            for_each_object(s, |v| print(EpochView::from_native(&v)))
+            for_each_object(s, |line: Line| print(EpochView::from_native(&line)))
         }
     };
     match result {
@@ -47,10 +49,13 @@ pub fn run(args: WatchArgs) -> anyhow::Result<ExitCode> {
     }
 }
 
-/// Each JSON object line until the server closes; other lines are skipped.
-fn for_each_object(stream: impl Read, mut f: impl FnMut(Value) -> std::io::Result<()>) -> std::io::Result<()> {
+/// Each line that parses as a `T` until the server closes; other lines are skipped.
+fn for_each_object<T: DeserializeOwned>(
+    stream: impl Read,
+    mut f: impl FnMut(T) -> std::io::Result<()>,
+) -> std::io::Result<()> {
     for line in BufReader::new(stream).lines() {
-        if let Ok(v @ Value::Object(_)) = serde_json::from_str::<Value>(&line?) {
+        if let Ok(v) = serde_json::from_str::<T>(&line?) {
             f(v)?;
         }
     }

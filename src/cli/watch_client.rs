@@ -3,6 +3,7 @@
 
 use std::fmt;
 
+use coastnav_core::schema::Line;
 use serde_json::Value;
 
 /// The request `watch` sends a gpsd server.
@@ -39,19 +40,19 @@ fn excluded(v: Option<&Value>) -> Vec<String> {
 
 impl EpochView {
     /// From a native JSON line.
-    pub fn from_native(v: &Value) -> Self {
-        let i = &v["integrity"];
+    pub fn from_native(line: &Line) -> Self {
+        let i = &line.integrity;
         EpochView {
-            time: v["time"]["utc"].as_str().unwrap_or("?").into(),
-            fix: v["fix"].as_str().unwrap_or("?").into(),
-            mode: v["mode"].as_str().unwrap_or("?").into(),
-            sats_used: v["sats_used"].as_u64(),
-            hpl_m: i["hpl_m"].as_f64(),
-            vpl_m: i["vpl_m"].as_f64(),
-            available: i["available"].as_bool().unwrap_or(false),
-            reason: i["reason"].as_str().map(String::from),
-            fault: i["fault_detected"].as_bool().unwrap_or(false),
-            excluded: excluded(i.get("excluded")),
+            time: line.time.utc.clone(),
+            fix: line.fix.to_string(),
+            mode: line.mode.to_string(),
+            sats_used: Some(line.sats_used as u64),
+            hpl_m: i.hpl_m,
+            vpl_m: i.vpl_m,
+            available: i.available,
+            reason: i.reason.as_deref().map(String::from),
+            fault: i.fault_detected == Some(true),
+            excluded: i.excluded.iter().map(ToString::to_string).collect(),
         }
     }
 }

@@ -11,9 +11,10 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
-use serde::Deserialize;
 
 use coastnav_core::gnss::geodesy::EnuFrame;
+pub use coastnav_core::schema::IntegrityFlags;
+use coastnav_core::schema::Line;
 use coastnav_sim::truth::Truth;
 use stanford::{Region, RegionCounts};
 pub use stats::{quantile, rms};
@@ -43,43 +44,6 @@ pub enum ReportError {
     Plot { path: PathBuf, message: String },
 }
 
-/// The integrity object of one epoch (`integrity` or `integrity_snapshot`); the
-/// fields RAIM leaves out when it could not run are `None`.
-#[derive(Debug, Clone, Default, Deserialize)]
-pub struct IntegrityIn {
-    #[serde(default)]
-    pub available: bool,
-    pub hpl_m: Option<f64>,
-    pub vpl_m: Option<f64>,
-    pub hal_m: Option<f64>,
-    pub val_m: Option<f64>,
-    #[serde(default)]
-    pub fault_detected: bool,
-    pub reason: Option<String>,
-    /// PRNs and/or "clock".
-    #[serde(default)]
-    pub excluded: Vec<serde_json::Value>,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-struct TimeIn {
-    week: u32,
-    tow_s: f64,
-}
-
-/// The fields of a solution line the report reads (the rest are ignored).
-#[derive(Debug, Clone, Deserialize)]
-struct LineIn {
-    time: TimeIn,
-    fix: String,
-    ecef_m: Option<[f64; 3]>,
-    #[serde(default)]
-    sats_used: usize,
-    #[serde(default)]
-    integrity: IntegrityIn,
-    integrity_snapshot: Option<IntegrityIn>,
-}
-
 /// One epoch of the solutions, with its error against the reference when both
 /// exist.
 #[derive(Debug, Clone)]
@@ -89,8 +53,8 @@ pub struct Epoch {
     pub fixed: bool,
     pub sats_used: usize,
     pub error: Option<PositionError>,
-    pub integrity: IntegrityIn,
-    pub snapshot: Option<IntegrityIn>,
+    pub integrity: IntegrityFlags,
+    pub snapshot: Option<IntegrityFlags>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -126,7 +90,7 @@ impl Axis {
     }
 
     /// (protection level, alert limit) when RAIM gave both.
-    pub fn pl_al_m(self, i: &IntegrityIn) -> Option<(f64, f64)> {
+    pub fn pl_al_m(self, i: &IntegrityFlags) -> Option<(f64, f64)> {
         match self {
             Axis::Horizontal => i.hpl_m.zip(i.hal_m),
             Axis::Vertical => i.vpl_m.zip(i.val_m),
@@ -150,7 +114,7 @@ pub enum Source {
 }
 
 impl Epoch {
-    pub fn integrity_of(&self, src: Source) -> Option<&IntegrityIn> {
+    pub fn integrity_of(&self, src: Source) -> Option<&IntegrityFlags> {
         match src {
             Source::Main => Some(&self.integrity),
             Source::Snapshot => self.snapshot.as_ref(),
@@ -174,18 +138,13 @@ fn ms_key(gps_s: f64) -> i64 {
     (gps_s * 1000.0).round() as i64
 }
 
-/// A file's bytes, gunzipped when the name ends in `.gz`.
+/// A file's bytes, gunzipped when they are gzip.
 fn read_maybe_gz(path: &Path) -> Result<Vec<u8>, ReportError> {
     let read_err = |source| ReportError::Read {
         path: path.to_path_buf(),
         source,
     };
-    let bytes = std::fs::read(path).map_err(read_err)?;
-    if path.extension().is_some_and(|e| e == "gz") {
-        coastnav_core::ingest::gzip::gunzip(&bytes).map_err(read_err)
-    } else {
-        Ok(bytes)
-    }
+    coastnav_core::ingest::gzip::gunzip_if_gzip(std::fs::read(path).map_err(read_err)?).map_err(read_err)
 }
 
 impl Reference {
@@ -237,7 +196,7 @@ pub fn read_epochs(path: &Path, reference: &Reference) -> Result<Vec<Epoch>, Rep
         if raw.trim().is_empty() {
             continue;
         }
-        let line: LineIn = serde_json::from_str(raw).map_err(|source| ReportError::Line {
+        let line: Line = serde_json::from_str(raw).map_err(|source| ReportError::Line {
             path: path.to_path_buf(),
             line: i + 1,
             source,
@@ -250,9 +209,9 @@ pub fn read_epochs(path: &Path, reference: &Reference) -> Result<Vec<Epoch>, Rep
     Ok(epochs)
 }
 
-fn epoch(line: LineIn, reference: &Reference) -> Epoch {
+fn epoch(line: Line, reference: &Reference) -> Epoch {
     let gps_s = f64::from(line.time.week) * WEEK_S + line.time.tow_s;
-    let position = line.ecef_m.filter(|_| line.fix == "3d").map(Vector3::from);
+    let position = line.fixed().map(|p| Vector3::from(p.ecef_m));
     Epoch {
         gps_s,
         fixed: position.is_some(),
@@ -325,13 +284,14 @@ pub struct IntegrityStats {
 
 impl IntegrityStats {
     fn of(epochs: &[Epoch], src: Source) -> Self {
-        let objs: Vec<&IntegrityIn> = epochs.iter().filter_map(|e| e.integrity_of(src)).collect();
-        let median =
-            |f: fn(&IntegrityIn) -> Option<f64>| quantile(&objs.iter().filter_map(|i| f(i)).collect::<Vec<_>>(), 0.5);
+        let objs: Vec<&IntegrityFlags> = epochs.iter().filter_map(|e| e.integrity_of(src)).collect();
+        let median = |f: fn(&IntegrityFlags) -> Option<f64>| {
+            quantile(&objs.iter().filter_map(|i| f(i)).collect::<Vec<_>>(), 0.5)
+        };
         IntegrityStats {
             epochs: objs.len(),
             available: objs.iter().filter(|i| i.available).count(),
-            fault_detected: objs.iter().filter(|i| i.fault_detected).count(),
+            fault_detected: objs.iter().filter(|i| i.fault_detected == Some(true)).count(),
             excluded: objs.iter().filter(|i| !i.excluded.is_empty()).count(),
             median_hpl_m: median(|i| i.hpl_m),
             median_vpl_m: median(|i| i.vpl_m),

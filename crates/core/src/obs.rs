@@ -42,7 +42,7 @@ pub struct EpochObs {
 }
 
 /// The receiver's own navigation solution, kept for comparison (u-blox NAV-PVT).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ReceiverFix {
     /// GPS time of week of the fix, s.
     #[serde(skip)]

@@ -1,8 +1,15 @@
 //! The native output: one JSON object per epoch (schema in README.md, stable:
 //! fields are added, never renamed). Numbers are rounded to fixed precision so
 //! output is identical on every platform and diffs stay readable.
+//!
+//! These types are the one definition of the line, written by the replay and
+//! the daemon and read back (`serde_json::from_str::<Line>`) by `report`,
+//! `watch` and the tests. Text fields are `Cow<'static, str>`: the writer
+//! borrows its constants, a reader owns what it parsed.
 
-use serde::Serialize;
+use std::borrow::Cow;
+
+use serde::{Deserialize, Serialize};
 
 use crate::engine::{EpochOutcome, SatReport};
 use crate::gnss::constants::C_MPS;
@@ -11,11 +18,16 @@ use crate::integrity::raim::{Integrity, Suspect};
 use crate::nav::wls::Dop;
 use crate::obs::ReceiverFix;
 
-#[derive(Serialize)]
-pub struct Line<'a> {
+/// Text that the writer borrows and a reader owns.
+pub type Text = Cow<'static, str>;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Line {
     pub time: Time,
-    pub fix: &'static str,
-    pub mode: &'static str,
+    /// "3d" or "none".
+    pub fix: Text,
+    /// "clock-aided" or "snapshot".
+    pub mode: Text,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
     #[serde(flatten)]
@@ -24,23 +36,30 @@ pub struct Line<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub clock: Option<Clock>,
     pub sats_used: usize,
-    pub integrity: IntegrityOut,
+    pub integrity: IntegrityFlags,
     /// Snapshot RAIM of the same epoch, beside the clock-aided one.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub integrity_snapshot: Option<IntegrityOut>,
+    pub integrity_snapshot: Option<IntegrityFlags>,
     pub sats: Vec<Sat>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub receiver_fix: Option<&'a ReceiverFix>,
+    pub receiver_fix: Option<ReceiverFix>,
 }
 
-#[derive(Serialize)]
+impl Line {
+    /// The position, when the epoch has a fix.
+    pub fn fixed(&self) -> Option<&Position> {
+        self.position.as_ref().filter(|_| self.fix == "3d")
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Time {
     pub week: u32,
     pub tow_s: f64,
     pub utc: String,
 }
 
-#[derive(Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Position {
     pub ecef_m: [f64; 3],
     pub lat_deg: f64,
@@ -50,7 +69,7 @@ pub struct Position {
     pub dop: Dop,
 }
 
-#[derive(Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Clock {
     pub bias_m: f64,
     pub bias_s: f64,
@@ -69,11 +88,11 @@ pub struct Clock {
     pub predicted_sigma_m: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub jump_ms: Option<i64>,
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub anomaly: bool,
 }
 
-#[derive(Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Sat {
     pub prn: u8,
     pub el_deg: Option<f64>,
@@ -82,7 +101,7 @@ pub struct Sat {
     pub residual_m: Option<f64>,
     pub used: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub reason: Option<&'static str>,
+    pub reason: Option<Text>,
 }
 
 pub fn round(x: f64, decimals: i32) -> f64 {
@@ -98,12 +117,12 @@ fn sat(s: &SatReport) -> Sat {
         cno_dbhz: round(s.cno_dbhz, 1),
         residual_m: s.residual_m.map(|r| round(r, 3)),
         used: s.unused.is_none(),
-        reason: s.unused.map(|u| u.as_str()),
+        reason: s.unused.map(|u| Text::Borrowed(u.as_str())),
     }
 }
 
 /// Build the line of one epoch. `leap_s` is GPS - UTC for the `utc` field.
-pub fn line<'a>(out: &EpochOutcome, leap_s: i32, receiver_fix: Option<&'a ReceiverFix>) -> Line<'a> {
+pub fn line(out: &EpochOutcome, leap_s: i32, receiver_fix: Option<&ReceiverFix>) -> Line {
     let position = out.fix.as_ref().ok().map(|f| {
         let lla = Lla::from_ecef(&f.ecef_m);
         let sd = |i: usize| round(f.cov_enu[(i, i)].max(0.0).sqrt(), 3);
@@ -129,8 +148,8 @@ pub fn line<'a>(out: &EpochOutcome, leap_s: i32, receiver_fix: Option<&'a Receiv
             tow_s: round(out.time.tow_s, 4),
             utc: out.time.utc_rfc3339(leap_s),
         },
-        fix: if position.is_some() { "3d" } else { "none" },
-        mode: out.mode.as_str(),
+        fix: Text::Borrowed(if position.is_some() { "3d" } else { "none" }),
+        mode: Text::Borrowed(out.mode.as_str()),
         clock: clock(out),
         reason: out.fix.as_ref().err().map(|e| e.to_string()),
         sats_used: out.sats.iter().filter(|s| s.unused.is_none()).count(),
@@ -141,15 +160,49 @@ pub fn line<'a>(out: &EpochOutcome, leap_s: i32, receiver_fix: Option<&'a Receiv
             .map(|side| integrity(&side.integrity, &side.excluded, &[])),
         sats: out.sats.iter().map(sat).collect(),
         position,
-        receiver_fix,
+        receiver_fix: receiver_fix.copied(),
+    }
+}
+
+/// A row of the integrity test: a satellite (its PRN, a JSON number) or the
+/// filter's predicted clock (the JSON string "clock").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum RowId {
+    Satellite(u8),
+    Clock(ClockTag),
+}
+
+/// The string "clock", and nothing else.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockTag {
+    Clock,
+}
+
+impl From<&Suspect> for RowId {
+    fn from(s: &Suspect) -> Self {
+        match s {
+            Suspect::Satellite(prn) => RowId::Satellite(*prn),
+            Suspect::Clock => RowId::Clock(ClockTag::Clock),
+        }
+    }
+}
+
+impl std::fmt::Display for RowId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RowId::Satellite(prn) => write!(f, "{prn}"),
+            RowId::Clock(_) => f.write_str("clock"),
+        }
     }
 }
 
 /// RAIM of the epoch; `available: false` with the reason when nothing can be said.
-#[derive(Serialize)]
-pub struct IntegrityOut {
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct IntegrityFlags {
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub method: Option<&'static str>,
+    pub method: Option<Text>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rows: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -160,19 +213,19 @@ pub struct IntegrityOut {
     pub threshold: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fault_detected: Option<bool>,
-    /// The row most likely at fault: a PRN, or "clock".
+    /// The row most likely at fault.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub suspect: Option<serde_json::Value>,
-    /// Rows excluded (this epoch, and satellites held out since): PRNs and/or "clock".
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub excluded: Vec<serde_json::Value>,
+    pub suspect: Option<RowId>,
+    /// Rows excluded (this epoch, and satellites held out since).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub excluded: Vec<RowId>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hpl_m: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub vpl_m: Option<f64>,
     /// Protection-level method: "mhss" or "wraim".
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub protection: Option<&'static str>,
+    pub protection: Option<Text>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub emt_m: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -183,22 +236,15 @@ pub struct IntegrityOut {
     pub val_m: Option<f64>,
     pub available: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub reason: Option<&'static str>,
+    pub reason: Option<Text>,
 }
 
-pub fn suspect(s: &Suspect) -> serde_json::Value {
-    match s {
-        Suspect::Satellite(prn) => serde_json::Value::from(*prn),
-        Suspect::Clock => serde_json::Value::from("clock"),
-    }
-}
-
-pub fn integrity(i: &Integrity, excluded: &[Suspect], held_out: &[u8]) -> IntegrityOut {
-    let mut rows: Vec<serde_json::Value> = excluded.iter().map(suspect).collect();
+pub fn integrity(i: &Integrity, excluded: &[Suspect], held_out: &[u8]) -> IntegrityFlags {
+    let mut rows: Vec<RowId> = excluded.iter().map(RowId::from).collect();
     let held = held_out.iter().filter(|p| !excluded.contains(&Suspect::Satellite(**p)));
-    rows.extend(held.map(|p| serde_json::Value::from(*p)));
+    rows.extend(held.map(|p| RowId::Satellite(*p)));
     match i {
-        Integrity::Unavailable(why) => IntegrityOut {
+        Integrity::Unavailable(why) => IntegrityFlags {
             method: None,
             rows: None,
             dof: None,
@@ -215,35 +261,35 @@ pub fn integrity(i: &Integrity, excluded: &[Suspect], held_out: &[u8]) -> Integr
             hal_m: None,
             val_m: None,
             available: false,
-            reason: Some(why),
+            reason: Some(Text::Borrowed(why)),
         },
-        Integrity::Available(r) => IntegrityOut {
-            method: Some(if r.clock_aided {
+        Integrity::Available(r) => IntegrityFlags {
+            method: Some(Text::Borrowed(if r.clock_aided {
                 "clock-aided RAIM"
             } else {
                 "snapshot RAIM"
-            }),
+            })),
             rows: Some(r.rows),
             dof: Some(r.dof),
             statistic: Some(round(r.statistic, 3)),
             threshold: Some(round(r.threshold, 3)),
             // detected at this epoch, before any exclusion
             fault_detected: Some(r.fault_detected || !excluded.is_empty()),
-            suspect: r.suspect.as_ref().map(suspect),
+            suspect: r.suspect.as_ref().map(RowId::from),
             excluded: rows,
             hpl_m: Some(round(r.hpl_m, 2)),
             vpl_m: Some(round(r.vpl_m, 2)),
-            protection: Some(r.protection.as_str()),
+            protection: Some(Text::Borrowed(r.protection.as_str())),
             emt_m: r.emt_m.map(|v| round(v, 2)),
             sigma_acc_up_m: r.sigma_acc_up_m.map(|v| round(v, 3)),
             hal_m: Some(r.hal_m),
             val_m: Some(r.val_m),
             available: r.available(),
-            reason: (!r.available()).then_some(if r.fault_detected {
+            reason: (!r.available()).then_some(Text::Borrowed(if r.fault_detected {
                 "fault detected and not excluded"
             } else {
                 "protection level above alert limit"
-            }),
+            })),
         },
     }
 }

@@ -32,7 +32,7 @@ pub enum NoFix {
 }
 
 /// Dilutions of precision in the local frame.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Dop {
     pub gdop: f64,
     pub pdop: f64,

@@ -24,7 +24,7 @@ use super::accuracy::{residual_rms_m, ErrorEllipse, CIRCLE_95, NORMAL_95, SPHERE
 use coastnav_core::engine::{EpochOutcome, SatReport};
 use coastnav_core::gnss::geodesy::Lla;
 use coastnav_core::gnss::time::iso8601;
-use coastnav_core::schema::{integrity as integrity_out, round};
+use coastnav_core::schema::{integrity as integrity_out, round, RowId, Text};
 
 /// The protocol version of gpsd 3.20-3.22 (gpsd.h: `GPSD_PROTO_MAJOR_VERSION` 3,
 /// `GPSD_PROTO_MINOR_VERSION` 14), whose objects and fields we emit.
@@ -492,7 +492,7 @@ pub struct IntegrityReport {
     pub time: String,
     pub available: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub method: Option<&'static str>,
+    pub method: Option<Text>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hpl: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -504,11 +504,11 @@ pub struct IntegrityReport {
     pub fault_detected: bool,
     /// The row most likely at fault with a detection: a PRN, or "clock".
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub suspect: Option<Value>,
+    pub suspect: Option<RowId>,
     /// Excluded at this epoch and held out since: PRNs and/or "clock".
-    pub excluded: Vec<Value>,
+    pub excluded: Vec<RowId>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub reason: Option<&'static str>,
+    pub reason: Option<Text>,
 }
 
 /// The INTEGRITY object: the native line's integrity, in gpsd's short names.
