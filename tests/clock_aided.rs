@@ -11,7 +11,7 @@ use coastnav_core::engine::{Engine, Mode};
 use coastnav_core::gnss::constants::C_MPS;
 use coastnav_core::gnss::ephemeris::NavStore;
 use coastnav_core::gnss::geodesy::EnuFrame;
-use coastnav_core::ingest::source::UbxFile;
+use coastnav_core::ingest::recording::UbxFile;
 use coastnav_core::nav::filter::{FilterConfig, PositionModel};
 use coastnav_core::nav::oscillator::Oscillator;
 use coastnav_core::obs::IngestEvent;

@@ -12,7 +12,7 @@ use coastnav_core::engine::{EpochOutcome, SatReport};
 use coastnav_core::gnss::geodesy::Lla;
 use coastnav_core::gnss::time::GpsTime;
 use coastnav_core::ingest::gzip::gunzip;
-use coastnav_core::ingest::source::UbxFile;
+use coastnav_core::ingest::recording::UbxFile;
 use coastnav_core::integrity::raim::{Integrity, Protection, Raim, Suspect};
 use coastnav_core::nav::measurement::Unused;
 use coastnav_core::nav::wls::{Dop, NoFix};

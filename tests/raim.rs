@@ -12,7 +12,7 @@ use coastnav_core::engine::{Engine, EpochOutcome};
 use coastnav_core::gnss::ephemeris::NavStore;
 use coastnav_core::gnss::geodesy::EnuFrame;
 use coastnav_core::ingest::gzip::gunzip;
-use coastnav_core::ingest::source::UbxFile;
+use coastnav_core::ingest::recording::UbxFile;
 use coastnav_core::integrity::raim::{Integrity, Protection, Suspect};
 use coastnav_core::nav::filter::FilterConfig;
 use coastnav_core::replay::{Replay, ReplayOptions};

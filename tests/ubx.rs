@@ -4,7 +4,7 @@
 mod common;
 
 use coastnav_core::gnss::ephemeris::NavStore;
-use coastnav_core::ingest::source::UbxFile;
+use coastnav_core::ingest::recording::UbxFile;
 use coastnav_core::nav::measurement::Unused;
 use coastnav_core::obs::IngestEvent;
 use coastnav_core::session::{Session, Solution};

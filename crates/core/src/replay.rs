@@ -9,10 +9,10 @@ use crate::config::SolverConfig;
 use crate::engine::Engine;
 use crate::gnss::ephemeris::NavStore;
 use crate::gnss::time::GpsTime;
+use crate::ingest::recording::{detect, FileKind, RecordingError, UbxFile};
 use crate::ingest::rinex::nav::read_nav;
 use crate::ingest::rinex::obs::ObsReader;
 use crate::ingest::rinex::RinexError;
-use crate::ingest::source::{detect, FileKind, SourceError, UbxFile};
 use crate::nav::filter::FilterConfig;
 use crate::nav::oscillator::OscillatorError;
 use crate::obs::IngestEvent;
@@ -22,7 +22,7 @@ use crate::session::{Session, Solution};
 #[non_exhaustive]
 pub enum ReplayError {
     #[error(transparent)]
-    Source(#[from] SourceError),
+    Recording(#[from] RecordingError),
     #[error(transparent)]
     Rinex(#[from] RinexError),
     #[error("{0}: is a RINEX navigation file; give it with --nav and an observation file or UBX log as FILE")]

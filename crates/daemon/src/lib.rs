@@ -32,7 +32,7 @@ use crate::status::{Stats, Status};
 use coastnav_core::config::SolverConfig;
 use coastnav_core::engine::Engine;
 use coastnav_core::gnss::ephemeris::NavStore;
-use coastnav_core::ingest::source::SourceError;
+use coastnav_core::ingest::recording::RecordingError;
 use coastnav_core::nav::filter::FilterConfig;
 use coastnav_core::nav::oscillator::OscillatorError;
 use coastnav_core::session::Session;
@@ -53,9 +53,9 @@ pub enum DaemonError {
     #[error("cannot listen for gpsd clients on {addr}: {source}")]
     GpsdBind { addr: SocketAddr, source: std::io::Error },
     #[error(transparent)]
-    Source(#[from] SourceError),
+    Recording(#[from] RecordingError),
     #[error(transparent)]
-    Device(#[from] crate::source::serial::SourceError),
+    Device(#[from] crate::source::serial::DeviceError),
     #[error(transparent)]
     Record(#[from] record::RecordError),
     #[error(transparent)]

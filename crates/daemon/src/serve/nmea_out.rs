@@ -23,7 +23,7 @@ use tracing::{info, warn};
 
 use crate::serve::publisher::{Published, Subscription};
 use crate::serve::{forward_epochs, run_client, stopped, Outbox, Shutdown};
-use crate::source::serial::{check_device, SerialStream, SourceError};
+use crate::source::serial::{check_device, DeviceError, SerialStream};
 use crate::source::{parse_baud, parse_query};
 
 /// NMEA 0183's own rate (IEC 61162-1); 38400 for "high speed" talkers.
@@ -48,7 +48,7 @@ pub enum NmeaOutError {
     #[error("nmea_out {spec:?}: {why}")]
     Invalid { spec: String, why: String },
     #[error("nmea_out: {0}")]
-    Device(#[from] SourceError),
+    Device(#[from] DeviceError),
     #[error("nmea_out pty: {0}")]
     Pty(#[source] serialport::Error),
     #[error("nmea_out pty link {path}: {why}")]

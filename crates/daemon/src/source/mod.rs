@@ -5,6 +5,7 @@
 
 pub mod replay;
 pub mod serial;
+pub mod supervise;
 pub mod tcp;
 pub mod ubx_setup;
 

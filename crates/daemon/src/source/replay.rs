@@ -19,7 +19,7 @@ use tokio::sync::mpsc;
 use crate::source::{Pace, SourceEvent};
 use coastnav_core::gnss::time::wrap_week;
 use coastnav_core::ingest::gzip::maybe_gz;
-use coastnav_core::ingest::source::SourceError;
+use coastnav_core::ingest::recording::RecordingError;
 use coastnav_core::ubx::{self, Scan};
 
 /// Read size, and the most bytes held before they are sent.
@@ -125,8 +125,8 @@ impl Pacer {
 }
 
 /// Open a recording, through the decompressor when it is gzip.
-pub fn open(path: &Path) -> Result<Box<dyn Read + Send>, SourceError> {
-    let io = |source| SourceError::Io {
+pub fn open(path: &Path) -> Result<Box<dyn Read + Send>, RecordingError> {
+    let io = |source| RecordingError::Io {
         path: path.to_path_buf(),
         source,
     };

@@ -23,12 +23,13 @@ use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, ReadBuf};
 use tokio::sync::{mpsc, watch};
 use tracing::{error, info};
 
-use crate::source::tcp::{supervise, Supervision};
+use crate::source::supervise::{supervise, Supervision};
 use crate::source::ubx_setup::{self, SetupMode, DEFAULT_RATE_MS};
 use crate::source::SourceEvent;
 
+/// A serial device that cannot be used: the receiver port, or the NMEA-out port.
 #[derive(Debug, thiserror::Error)]
-pub enum SourceError {
+pub enum DeviceError {
     #[error("serial device {path}: {source}")]
     NoDevice {
         path: PathBuf,
@@ -42,13 +43,13 @@ pub enum SourceError {
 /// Whether `path` names a character device (following symlinks, as udev's
 /// `/dev/serial/by-id/...` are). For a clear error at start-up; the source
 /// itself waits for a missing device.
-pub fn check_device(path: &Path) -> Result<(), SourceError> {
-    let meta = std::fs::metadata(path).map_err(|source| SourceError::NoDevice {
+pub fn check_device(path: &Path) -> Result<(), DeviceError> {
+    let meta = std::fs::metadata(path).map_err(|source| DeviceError::NoDevice {
         path: path.to_path_buf(),
         source,
     })?;
     if !meta.file_type().is_char_device() {
-        return Err(SourceError::NotADevice {
+        return Err(DeviceError::NotADevice {
             path: path.to_path_buf(),
         });
     }
@@ -194,7 +195,7 @@ mod tests {
         let e = check_device(Path::new("/dev/coastnav-no-such-tty")).unwrap_err();
         assert!(e.to_string().contains("/dev/coastnav-no-such-tty"), "{e}");
         let e = check_device(Path::new("/etc/hostname")).unwrap_err();
-        assert!(matches!(e, SourceError::NotADevice { .. }), "{e}");
+        assert!(matches!(e, DeviceError::NotADevice { .. }), "{e}");
         check_device(Path::new("/dev/null")).unwrap();
     }
 }

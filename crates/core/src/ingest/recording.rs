@@ -15,7 +15,7 @@ const CHUNK: usize = 64 * 1024;
 
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
-pub enum SourceError {
+pub enum RecordingError {
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path}: {what}")]
@@ -31,8 +31,8 @@ pub enum FileKind {
 }
 
 /// Look at the start of a file: RINEX (plain, Hatanaka or gzip) or a UBX stream.
-pub fn detect(path: &Path) -> Result<FileKind, SourceError> {
-    let io = |source| SourceError::Io {
+pub fn detect(path: &Path) -> Result<FileKind, RecordingError> {
+    let io = |source| RecordingError::Io {
         path: path.to_path_buf(),
         source,
     };
@@ -43,7 +43,7 @@ pub fn detect(path: &Path) -> Result<FileKind, SourceError> {
         .read_to_end(&mut head)
         .map_err(io)?;
     if head.is_empty() {
-        return Err(SourceError::Format {
+        return Err(RecordingError::Format {
             path: path.to_path_buf(),
             what: "empty file".into(),
         });
@@ -72,7 +72,7 @@ pub fn detect(path: &Path) -> Result<FileKind, SourceError> {
     if head.windows(2).any(|w| w == crate::ubx::SYNC) {
         return Ok(FileKind::Ubx);
     }
-    Err(SourceError::Format {
+    Err(RecordingError::Format {
         path: path.to_path_buf(),
         what: "no UBX frames or RINEX header found".into(),
     })
@@ -90,8 +90,8 @@ pub struct UbxFile {
 }
 
 impl UbxFile {
-    pub fn open(path: &Path) -> Result<Self, SourceError> {
-        let io = |source| SourceError::Io {
+    pub fn open(path: &Path) -> Result<Self, RecordingError> {
+        let io = |source| RecordingError::Io {
             path: path.to_path_buf(),
             source,
         };
@@ -112,8 +112,8 @@ impl UbxFile {
         self.decoder.counts()
     }
 
-    fn fill(&mut self) -> Result<(), SourceError> {
-        let n = self.reader.read(&mut self.buf).map_err(|source| SourceError::Io {
+    fn fill(&mut self) -> Result<(), RecordingError> {
+        let n = self.reader.read(&mut self.buf).map_err(|source| RecordingError::Io {
             path: self.path.clone(),
             source,
         })?;
@@ -130,7 +130,7 @@ impl UbxFile {
 }
 
 impl Iterator for UbxFile {
-    type Item = Result<IngestEvent, SourceError>;
+    type Item = Result<IngestEvent, RecordingError>;
 
     fn next(&mut self) -> Option<Self::Item> {
         loop {
