@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 
-use crate::config::Config;
+use coastnav::config::Config;
 use coastnav_core::nav::filter::PositionModel;
 use coastnav_core::replay::{Replay, ReplayError, ReplayOptions, Summary};
 use coastnav_core::schema as json;

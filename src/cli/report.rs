@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use nalgebra::Vector3;
 
-use crate::report::{self, Reference, ReportOptions};
+use coastnav::report::{self, Reference, ReportOptions};
 
 #[derive(clap::Args)]
 #[command(group(clap::ArgGroup::new("reference").required(true).args(["truth", "ref_ecef_m"])))]

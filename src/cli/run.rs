@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use anyhow::Context;
 
-use crate::config::{Config, ConfigError};
+use coastnav::config::{Config, ConfigError};
 use coastnav_daemon::record::RecordConfig;
 use coastnav_daemon::source::SourceSpec;
 use coastnav_daemon::{Daemon, DaemonOptions};

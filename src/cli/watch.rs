@@ -10,7 +10,7 @@ use anyhow::Context;
 use serde_json::Value;
 
 use super::watch_client::{EpochView, GpsdEpochs, GPSD_WATCH};
-use crate::config::DaemonConfig;
+use coastnav::config::DaemonConfig;
 use coastnav_core::schema::Line;
 use serde::de::DeserializeOwned;
 

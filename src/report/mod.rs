@@ -2,7 +2,6 @@
 //! position (a truth file or a fixed point) into Stanford plots, a time series and
 //! a text summary. Pure apart from reading the inputs and writing `out_dir`.
 
-mod plot;
 pub mod stanford;
 pub mod stats;
 
@@ -40,8 +39,8 @@ pub enum ReportError {
     TruthWithoutPosition(PathBuf),
     #[error("cannot write {path}: {source}")]
     Write { path: PathBuf, source: std::io::Error },
-    #[error("cannot draw {path}: {message}")]
-    Plot { path: PathBuf, message: String },
+    #[error(transparent)]
+    Plot(#[from] crate::plot::PlotError),
 }
 
 /// One epoch of the solutions, with its error against the reference when both
@@ -422,10 +421,10 @@ pub fn run(opts: &ReportOptions) -> Result<Summary, ReportError> {
         for axis in [Axis::Vertical, Axis::Horizontal] {
             let path = opts.out_dir.join(format!("{prefix}stanford_{}.svg", axis.name()));
             let (points, counts) = stanford_points(&epochs, axis, src);
-            plot::stanford(&path, axis, src, &points, &counts)?;
+            crate::plot::report::stanford(&path, axis, src, &points, &counts)?;
         }
     }
-    plot::timeseries(&opts.out_dir.join("timeseries.svg"), &epochs)?;
+    crate::plot::report::timeseries(&opts.out_dir.join("timeseries.svg"), &epochs)?;
     let path = opts.out_dir.join("summary.txt");
     std::fs::write(&path, summary.to_string()).map_err(write_err(&path))?;
     Ok(summary)

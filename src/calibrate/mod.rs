@@ -22,6 +22,8 @@
 //!
 //! [`Calibration::from_samples`] runs all three.
 
+pub mod text;
+
 use std::f64::consts::{LN_2, PI};
 
 use nalgebra::{DMatrix, DVector};

@@ -1,5 +1,4 @@
-//! The report's SVGs, drawn with plotters as `coastnav calibrate` draws its
-//! Allan deviation. Long sessions (86400 epochs a day) are binned so the files
+//! The report's SVGs. Long sessions (86400 epochs a day) are binned so the files
 //! stay small: the Stanford diagram as a 2-D histogram, the time series as
 //! per-bucket maxima.
 
@@ -9,20 +8,14 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::stanford::{Region, RegionCounts};
-use super::{Axis, Epoch, ReportError, Source, StanfordPoint};
+use super::{plot_err, PlotError};
+use crate::report::stanford::{Region, RegionCounts};
+use crate::report::{Axis, Epoch, Source, StanfordPoint};
 
 /// Cells per axis of the Stanford histogram.
 const GRID: usize = 200;
 /// At most this many points per time-series curve (one per bucket of epochs).
 const MAX_BUCKETS: usize = 2000;
-
-fn plot_err(path: &Path) -> impl Fn(&dyn std::fmt::Display) -> ReportError + '_ {
-    move |e| ReportError::Plot {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    }
-}
 
 /// Occupied cells of a `GRID` x `GRID` histogram over [0, range_m]^2: (cell, count).
 fn bin(points: &[StanfordPoint], range_m: f64) -> HashMap<(usize, usize), u32> {
@@ -42,7 +35,7 @@ pub fn stanford(
     src: Source,
     points: &[StanfordPoint],
     counts: &RegionCounts,
-) -> Result<(), ReportError> {
+) -> Result<(), PlotError> {
     let err = plot_err(path);
     // the session's alert limit is a configuration constant: the first one stands for all
     let al_m = points.first().map_or(0.0, |p| p.al_m);
@@ -159,7 +152,7 @@ type Series = Vec<(f64, Option<f64>)>;
 type Curve<'a> = (&'a str, RGBColor, Series);
 
 /// Errors and protection levels (log scale) above the satellites used.
-pub fn timeseries(path: &Path, epochs: &[Epoch]) -> Result<(), ReportError> {
+pub fn timeseries(path: &Path, epochs: &[Epoch]) -> Result<(), PlotError> {
     let err = plot_err(path);
     let root = SVGBackend::new(path, (1000, 720)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;

@@ -5,6 +5,8 @@
 //! predicted clock variance of the filter running at the receiver rate with the
 //! sample's geometry: computed (a Riccati iteration), not simulated second by second.
 
+pub mod text;
+
 use arrayvec::ArrayVec;
 use nalgebra::{Matrix2, Matrix4, Vector2};
 use rayon::prelude::*;
@@ -269,6 +271,16 @@ pub fn area_mean(points: &[Point], value: impl Fn(&Point) -> f64) -> f64 {
     } else {
         0.0
     }
+}
+
+/// The grid spacing, from the points themselves.
+pub fn grid_step(points: &[Point]) -> f64 {
+    points
+        .windows(2)
+        .map(|w| (w[1].lon_deg - w[0].lon_deg).abs())
+        .filter(|d| *d > 0.0)
+        .fold(f64::INFINITY, f64::min)
+        .min(180.0)
 }
 
 #[cfg(test)]

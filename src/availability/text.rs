@@ -1,0 +1,43 @@
+//! `coastnav availability`'s table and CSV.
+
+use std::path::Path;
+
+use super::{area_mean, Point, Tally};
+
+/// Per mode: area-weighted availability, coverage at 99.5% and 99.9%, mean levels.
+pub fn table(points: &[Point], oscillator: &str) -> String {
+    let mut s = String::from(
+        "| mode | availability (area mean) | coverage >= 99.5% | coverage >= 99.9% | mean HPL / VPL (m) |\n",
+    );
+    s.push_str("|---|---|---|---|---|\n");
+    let row = |label: &str, tally: &dyn Fn(&Point) -> Tally| {
+        let mean_pl = |f: &dyn Fn(&Tally) -> f64| area_mean(points, |p| f(&tally(p)));
+        format!(
+            "| {label} | {:.1}% | {:.1}% | {:.1}% | {:.1} / {:.1} |\n",
+            100.0 * area_mean(points, |p| tally(p).fraction()),
+            100.0 * area_mean(points, |p| f64::from(u8::from(tally(p).fraction() >= 0.995))),
+            100.0 * area_mean(points, |p| f64::from(u8::from(tally(p).fraction() >= 0.999))),
+            mean_pl(&|t| t.hpl_sum_m / t.with_pl.max(1) as f64),
+            mean_pl(&|t| t.vpl_sum_m / t.with_pl.max(1) as f64),
+        )
+    };
+    s.push_str(&row("snapshot", &|p| p.snapshot));
+    if points.iter().any(|p| p.aided.samples > 0) {
+        s.push_str(&row(&format!("clock-aided ({oscillator})"), &|p| p.aided));
+    }
+    s
+}
+
+pub fn write_csv(path: &Path, points: &[Point]) -> std::io::Result<()> {
+    let mut text = String::from("lat_deg,lon_deg,snapshot_availability,clock_aided_availability\n");
+    for p in points {
+        text.push_str(&format!(
+            "{},{},{:.4},{:.4}\n",
+            p.lat_deg,
+            p.lon_deg,
+            p.snapshot.fraction(),
+            p.aided.fraction()
+        ));
+    }
+    std::fs::write(path, text)
+}

@@ -1,0 +1,25 @@
+//! Every picture the offline tools draw, in one place (plotters, SVG only):
+//! the report's Stanford diagrams and time series, calibrate's Allan
+//! deviation, availability's world map.
+
+use std::path::{Path, PathBuf};
+
+pub mod allan;
+pub mod map;
+pub mod report;
+
+/// A picture that could not be drawn or written.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot draw {path}: {message}")]
+pub struct PlotError {
+    pub path: PathBuf,
+    pub message: String,
+}
+
+/// Turns a plotters error into a [`PlotError`] naming the file.
+fn plot_err(path: &Path) -> impl Fn(&dyn std::fmt::Display) -> PlotError + '_ {
+    move |e| PlotError {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
