@@ -2,7 +2,7 @@
 //! stay small: the Stanford diagram as a 2-D histogram, the time series as
 //! per-bucket maxima.
 
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use plotters::coord::Shift;
@@ -17,10 +17,11 @@ const GRID: usize = 200;
 /// At most this many points per time-series curve (one per bucket of epochs).
 const MAX_BUCKETS: usize = 2000;
 
-/// Occupied cells of a `GRID` x `GRID` histogram over [0, range_m]^2: (cell, count).
-fn bin(points: &[StanfordPoint], range_m: f64) -> HashMap<(usize, usize), u32> {
+/// Occupied cells of a `GRID` x `GRID` histogram over [0, range_m]^2: (cell, count),
+/// in cell order, so the same epochs always give the same file.
+fn bin(points: &[StanfordPoint], range_m: f64) -> BTreeMap<(usize, usize), u32> {
     let cell = |v: f64| ((v / range_m * GRID as f64) as usize).min(GRID - 1);
-    let mut cells = HashMap::new();
+    let mut cells = BTreeMap::new();
     for p in points {
         *cells.entry((cell(p.err_m), cell(p.pl_m))).or_insert(0) += 1;
     }
