@@ -438,3 +438,51 @@ fn sim_then_replay() {
     let o = coastnav(&[&"sim", &"--scenario", &bad, &"--out", &ubx, &"--truth", &truth]);
     fails_with_one_line("unknown scenario key", &o, "sede");
 }
+
+/// `replay -` reads stdin, plain or gzip, and a FIFO is read once: the lines
+/// are those of the file itself (format detection works on the stream's head).
+#[test]
+fn replay_reads_stdin_and_fifos_like_files() {
+    use std::io::Write;
+    use std::process::Stdio;
+    let session = Path::new(env!("CARGO_MANIFEST_DIR")).join("replay/static-tcxo.ubx.gz");
+    let gz = std::fs::read(&session).unwrap();
+    let plain = coastnav_core::ingest::gzip::gunzip(&gz).unwrap();
+    let from_file = coastnav(&[&"replay", &session]);
+    assert!(from_file.status.success(), "{}", text(&from_file.stderr));
+    assert_eq!(lines(&text(&from_file.stdout)).len(), 3600);
+
+    let through_stdin = |bytes: Vec<u8>| {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_coastnav"))
+            .args(["replay", "-"])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut stdin = child.stdin.take().unwrap();
+        let writer = std::thread::spawn(move || stdin.write_all(&bytes));
+        let out = child.wait_with_output().unwrap();
+        writer.join().unwrap().unwrap();
+        out
+    };
+    for (what, bytes) in [("plain", plain.clone()), ("gzip", gz)] {
+        let o = through_stdin(bytes);
+        assert!(o.status.success(), "{what}: {}", text(&o.stderr));
+        assert!(
+            o.stdout == from_file.stdout,
+            "{what} through stdin differs from the file"
+        );
+    }
+
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("session.fifo");
+    let made = Command::new("mkfifo").arg(&fifo).status().expect("mkfifo (coreutils)");
+    assert!(made.success());
+    let path = fifo.clone();
+    let writer = std::thread::spawn(move || std::fs::OpenOptions::new().write(true).open(path)?.write_all(&plain));
+    let o = coastnav(&[&"replay", &fifo]);
+    writer.join().unwrap().unwrap();
+    assert!(o.status.success(), "fifo: {}", text(&o.stderr));
+    assert!(o.stdout == from_file.stdout, "the FIFO differs from the file");
+}

@@ -9,7 +9,7 @@ use crate::config::SolverConfig;
 use crate::engine::Engine;
 use crate::gnss::ephemeris::NavStore;
 use crate::gnss::time::GpsTime;
-use crate::ingest::recording::{detect, FileKind, RecordingError, UbxFile};
+use crate::ingest::recording::{self, detect, FileKind, RecordingError, UbxFile};
 use crate::ingest::rinex::nav::read_nav;
 use crate::ingest::rinex::obs::ObsReader;
 use crate::ingest::rinex::RinexError;
@@ -98,11 +98,12 @@ impl Replay {
             nav.utc = nav.utc.or(data.utc);
             leap_hint = leap_hint.or(data.leap_s);
         }
-        let input = match detect(file)? {
-            FileKind::Ubx => Input::Ubx(Box::new(UbxFile::open(file)?)),
+        let opened = recording::open(file)?;
+        let input = match opened.kind {
+            FileKind::Ubx => Input::Ubx(Box::new(UbxFile::from_reader(opened.reader, file))),
             FileKind::RinexObs if navs.is_empty() => return Err(ReplayError::NoNavigation(file.to_path_buf())),
             FileKind::RinexObs => {
-                let r = ObsReader::open(file)?;
+                let r = ObsReader::from_reader(opened.reader, &file.display().to_string())?;
                 leap_hint = r.header().leap_s.or(leap_hint);
                 Input::Rinex(Box::new(r))
             }
@@ -181,6 +182,7 @@ impl Replay {
                     ("unparsed lines", c.skipped_lines),
                     ("GPS records without C1", c.missing_code),
                     ("duplicate satellites", c.duplicate_sats),
+                    ("over-long lines", c.long_lines),
                 ]
             }
         };

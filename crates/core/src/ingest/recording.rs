@@ -3,10 +3,10 @@
 
 use std::collections::VecDeque;
 use std::fs::File;
-use std::io::{BufReader, Read};
+use std::io::{BufRead, BufReader, Cursor, Read};
 use std::path::{Path, PathBuf};
 
-use super::gzip::{is_gzip, maybe_gz};
+use super::gzip::maybe_gz;
 use super::ubx::{UbxCounts, UbxDecoder};
 use crate::obs::IngestEvent;
 
@@ -30,30 +30,50 @@ pub enum FileKind {
     RinexNav,
 }
 
-/// Look at the start of a file: RINEX (plain, Hatanaka or gzip) or a UBX stream.
-pub fn detect(path: &Path) -> Result<FileKind, RecordingError> {
+/// The path that means standard input.
+pub const STDIN: &str = "-";
+
+/// A recording opened once (so that pipes, FIFOs and `-` for stdin work): its
+/// kind, judged from its first bytes, and a reader that still yields every
+/// byte, gzip already undone (the peeked head is chained before the rest).
+pub struct Opened {
+    pub kind: FileKind,
+    pub reader: Box<dyn BufRead + Send>,
+}
+
+/// Bytes looked at to tell the format (a UBX log may open with NMEA or
+/// comment lines before its first frame).
+const HEAD: usize = CHUNK;
+
+/// Open `path` (or stdin for `-`), undo gzip, and tell the format from the head.
+pub fn open(path: &Path) -> Result<Opened, RecordingError> {
     let io = |source| RecordingError::Io {
         path: path.to_path_buf(),
         source,
     };
-    let mut head = Vec::with_capacity(CHUNK);
-    File::open(path)
-        .map_err(io)?
-        .take(CHUNK as u64)
-        .read_to_end(&mut head)
-        .map_err(io)?;
+    let raw: Box<dyn Read + Send> = if path.as_os_str() == STDIN {
+        Box::new(std::io::stdin())
+    } else {
+        Box::new(File::open(path).map_err(io)?)
+    };
+    let mut plain = maybe_gz(BufReader::with_capacity(CHUNK, raw)).map_err(io)?;
+    let mut head = Vec::with_capacity(HEAD);
+    (&mut plain).take(HEAD as u64).read_to_end(&mut head).map_err(io)?;
+    let kind = classify(&head).map_err(|what| RecordingError::Format {
+        path: path.to_path_buf(),
+        what: what.into(),
+    })?;
+    Ok(Opened {
+        kind,
+        reader: Box::new(Cursor::new(head).chain(plain)),
+    })
+}
+
+/// What a file holds, from its first (decompressed) bytes: RINEX (plain or
+/// Hatanaka) by its first line, else a UBX stream by a sync pair.
+pub fn classify(head: &[u8]) -> Result<FileKind, &'static str> {
     if head.is_empty() {
-        return Err(RecordingError::Format {
-            path: path.to_path_buf(),
-            what: "empty file".into(),
-        });
-    }
-    if is_gzip(&head) {
-        let mut plain = Vec::with_capacity(CHUNK);
-        let mut gz = flate2::read::MultiGzDecoder::new(head.as_slice());
-        // a gzip member cut by our CHUNK read reports an error after the text we need
-        let _ = (&mut gz).take(CHUNK as u64).read_to_end(&mut plain);
-        head = plain;
+        return Err("empty file");
     }
     let first_line = head.split(|&b| b == b'\n').next().unwrap_or_default();
     let text = String::from_utf8_lossy(first_line);
@@ -72,16 +92,19 @@ pub fn detect(path: &Path) -> Result<FileKind, RecordingError> {
     if head.windows(2).any(|w| w == crate::ubx::SYNC) {
         return Ok(FileKind::Ubx);
     }
-    Err(RecordingError::Format {
-        path: path.to_path_buf(),
-        what: "no UBX frames or RINEX header found".into(),
-    })
+    Err("no UBX frames or RINEX header found")
+}
+
+/// The kind of the file at `path` (opened and closed again: for the navigation
+/// files, which are read by path).
+pub fn detect(path: &Path) -> Result<FileKind, RecordingError> {
+    open(path).map(|o| o.kind)
 }
 
 /// A UBX log read in chunks through the streaming decoder.
 pub struct UbxFile {
     path: PathBuf,
-    reader: Box<dyn Read>,
+    reader: Box<dyn Read + Send>,
     decoder: UbxDecoder,
     queue: VecDeque<IngestEvent>,
     scratch: Vec<IngestEvent>,
@@ -90,14 +113,14 @@ pub struct UbxFile {
 }
 
 impl UbxFile {
+    /// A UBX log on disk, plain or gzip.
     pub fn open(path: &Path) -> Result<Self, RecordingError> {
-        let io = |source| RecordingError::Io {
-            path: path.to_path_buf(),
-            source,
-        };
-        // a gzip-compressed log (".ubx.gz") is read through the decompressor
-        let reader = Box::new(maybe_gz(BufReader::new(File::open(path).map_err(io)?)).map_err(io)?);
-        Ok(UbxFile {
+        Ok(Self::from_reader(open(path)?.reader, path))
+    }
+
+    /// A UBX stream already opened (decompressed); `path` names it in errors.
+    pub fn from_reader(reader: Box<dyn Read + Send>, path: &Path) -> Self {
+        UbxFile {
             path: path.to_path_buf(),
             reader,
             decoder: UbxDecoder::new(),
@@ -105,7 +128,7 @@ impl UbxFile {
             scratch: Vec::new(),
             buf: vec![0; CHUNK],
             done: false,
-        })
+        }
     }
 
     pub fn counts(&self) -> &UbxCounts {

@@ -20,7 +20,7 @@
 use std::collections::HashMap;
 use std::io::{self, BufRead, Read};
 
-use super::{header_label, MAX_LINE_BYTES};
+use super::{header_label, read_line_capped, MAX_LINE_BYTES};
 
 /// Highest difference order the format allows (crx2rnx MAX_DIFF_ORDER).
 const MAX_DIFF_ORDER: usize = 5;
@@ -92,10 +92,11 @@ impl CrxReader {
     /// Read the next input line into `self.line` (terminator stripped); false at EOF.
     fn read_line(&mut self) -> Result<bool, CrinexError> {
         self.line.clear();
-        let n = (&mut self.input)
-            .take(MAX_LINE_BYTES)
-            .read_until(b'\n', &mut self.line)
-            .map_err(|e| self.fail(format!("read error: {e}")))?;
+        let (n, cut) =
+            read_line_capped(&mut self.input, &mut self.line).map_err(|e| self.fail(format!("read error: {e}")))?;
+        if cut {
+            return Err(self.fail(format!("line {} longer than {MAX_LINE_BYTES} bytes", self.line_no + 1)));
+        }
         if n == 0 {
             return Ok(false);
         }

@@ -61,9 +61,40 @@ pub enum RinexError {
     UnsupportedTimeSystem { file: String, system: String },
 }
 
-/// Longest line we read in one piece. RINEX 3 observation lines are 3 + 16 x (number of
-/// observables) long; the cap only stops a binary file without newlines being slurped whole.
+/// Longest line we keep. RINEX 2 lines are at most 80 characters, RINEX 3 observation
+/// lines 3 + 16 x (number of observables); the cap only stops a binary file without
+/// newlines, or a line of blanks, being held in memory whole.
 pub(crate) const MAX_LINE_BYTES: u64 = 64 * 1024;
+
+/// One line into `buf` (terminator included when there is one), keeping at most
+/// [`MAX_LINE_BYTES`]: the rest of a longer line is read and dropped, so the next
+/// call starts at the next line. Returns the bytes consumed (0 at the end) and
+/// whether the line was cut.
+pub(crate) fn read_line_capped(r: &mut dyn BufRead, buf: &mut Vec<u8>) -> io::Result<(usize, bool)> {
+    let n = r.take(MAX_LINE_BYTES).read_until(b'\n', buf)?;
+    if n < MAX_LINE_BYTES as usize || buf.ends_with(b"\n") {
+        return Ok((n, false));
+    }
+    let mut dropped = 0;
+    loop {
+        let chunk = r.fill_buf()?;
+        if chunk.is_empty() {
+            return Ok((n + dropped, true));
+        }
+        match chunk.iter().position(|&b| b == b'\n') {
+            Some(i) => {
+                r.consume(i + 1);
+                buf.push(b'\n');
+                return Ok((n + dropped + i + 1, true));
+            }
+            None => {
+                let len = chunk.len();
+                r.consume(len);
+                dropped += len;
+            }
+        }
+    }
+}
 
 /// Open `path` as RINEX text, decompressing gzip and Hatanaka CRINEX on the fly.
 pub fn open_text(path: &Path) -> Result<Box<dyn BufRead>, RinexError> {
@@ -125,6 +156,8 @@ pub(crate) struct TextLines {
     pending: bool,
     /// The last line read had no line end: the file was cut inside it.
     unterminated: bool,
+    /// Lines longer than [`MAX_LINE_BYTES`], read up to the cap.
+    cut_lines: u64,
     pub(crate) name: String,
 }
 
@@ -137,6 +170,7 @@ impl TextLines {
             line_no: 0,
             pending: false,
             unterminated: false,
+            cut_lines: 0,
             name: name.to_string(),
         }
     }
@@ -148,14 +182,15 @@ impl TextLines {
             return Ok(Some(&self.buf[..self.len]));
         }
         self.buf.clear();
-        let n = (&mut self.inner)
-            .take(MAX_LINE_BYTES)
-            .read_until(b'\n', &mut self.buf)
-            .map_err(|e| io_error(&self.name, e))?;
+        let (n, cut) = read_line_capped(&mut self.inner, &mut self.buf).map_err(|e| io_error(&self.name, e))?;
         if n == 0 {
             return Ok(None);
         }
         self.line_no += 1;
+        if cut {
+            self.cut_lines += 1;
+            tracing::warn!(file = %self.name, line = self.line_no, bytes = n, "RINEX line longer than {MAX_LINE_BYTES} bytes: only its start is read");
+        }
         self.unterminated = !self.buf.ends_with(b"\n");
         let mut len = self.buf.len();
         if self.buf[..len].ends_with(b"\n") {
@@ -187,6 +222,11 @@ impl TextLines {
     /// 1-based number of the current line.
     pub(crate) fn line_no(&self) -> u64 {
         self.line_no
+    }
+
+    /// How many lines were longer than [`MAX_LINE_BYTES`] (read up to the cap).
+    pub(crate) fn cut_lines(&self) -> u64 {
+        self.cut_lines
     }
 }
 
@@ -397,6 +437,23 @@ pub(crate) fn read_version_line(lines: &mut TextLines, expected: &'static str) -
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_over_long_line_is_cut_and_the_next_line_read_whole() {
+        let long = format!("{}{}\n", "EPOCH", " ".repeat(200_000));
+        let text = format!("first\n{long}after\nlast");
+        let mut lines = TextLines::new(Box::new(Cursor::new(text.into_bytes())), "mem");
+        assert_eq!(lines.next_line().unwrap(), Some(&b"first"[..]));
+        let cut = lines.next_line().unwrap().unwrap();
+        assert_eq!(cut.len(), MAX_LINE_BYTES as usize);
+        assert!(cut.starts_with(b"EPOCH"));
+        assert!(!lines.unterminated());
+        assert_eq!(lines.next_line().unwrap(), Some(&b"after"[..]));
+        assert_eq!((lines.line_no(), lines.cut_lines()), (3, 1));
+        assert_eq!(lines.next_line().unwrap(), Some(&b"last"[..]));
+        assert!(lines.unterminated());
+        assert_eq!(lines.next_line().unwrap(), None);
+    }
 
     #[test]
     fn reals_fixed_and_fortran() {

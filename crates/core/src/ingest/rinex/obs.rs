@@ -65,6 +65,8 @@ pub struct ObsSkipCounts {
     pub missing_code: u64,
     /// Second and later records of one PRN within an epoch.
     pub duplicate_sats: u64,
+    /// Lines longer than any RINEX line (64 KiB), read up to that length.
+    pub long_lines: u64,
 }
 
 /// Positions of the selected observables in the GPS observable list, with their scale
@@ -181,8 +183,11 @@ impl ObsReader {
     }
 
     /// What has been left out so far.
-    pub fn skipped(&self) -> &ObsSkipCounts {
-        &self.skipped
+    pub fn skipped(&self) -> ObsSkipCounts {
+        ObsSkipCounts {
+            long_lines: self.lines.cut_lines(),
+            ..self.skipped
+        }
     }
 
     /// Why the first malformed epoch was dropped, with its line number (for diagnostics).
