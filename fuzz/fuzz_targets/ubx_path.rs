@@ -1,0 +1,47 @@
+//! The live path: UBX bytes -> decoder -> session -> engine (filter, RAIM,
+//! MHSS) -> the native JSON line, gpsd objects and NMEA sentences.
+#![no_main]
+
+use coastnav_core::engine::Engine;
+use coastnav_core::gnss::ephemeris::NavStore;
+use coastnav_core::ingest::ubx::UbxDecoder;
+use coastnav_core::nav::filter::FilterConfig;
+use coastnav_core::schema;
+use coastnav_core::session::{Session, Solution};
+use coastnav_daemon::render::{gpsd, nmea};
+use libfuzzer_sys::fuzz_target;
+
+fn render(sol: &Solution) {
+    let out = &sol.outcome;
+    let line = schema::to_string(out, sol.leap_s, sol.receiver_fix.as_ref());
+    let _: schema::Line = read_back(&line);
+    let _ = gpsd::to_line(&gpsd::tpv(out, sol.leap_s, "fuzz"));
+    let _ = gpsd::to_line(&gpsd::sky(out, sol.leap_s, "fuzz"));
+    let _ = gpsd::gst(out, sol.leap_s, "fuzz").map(|g| gpsd::to_line(&g));
+    let _ = gpsd::to_line(&gpsd::integrity(out, sol.leap_s, "fuzz"));
+    let _ = nmea::sentences(out, sol.leap_s, &nmea::NmeaSet::ALL);
+}
+
+/// Every line written must read back through the schema types.
+fn read_back(line: &str) -> schema::Line {
+    match serde_json::from_str(line) {
+        Ok(l) => l,
+        Err(e) => panic!("a written line does not parse: {e}: {line}"),
+    }
+}
+
+fuzz_target!(|data: &[u8]| {
+    let engine = Engine::from_config(Default::default(), &FilterConfig::default()).expect("default engine");
+    let mut session = Session::new(engine, NavStore::new());
+    let mut decoder = UbxDecoder::new();
+    let mut events = Vec::new();
+    let mut solutions = Vec::new();
+    decoder.push(data, &mut events);
+    decoder.finish(&mut events);
+    for ev in events.drain(..) {
+        session.push_into(ev, &mut solutions);
+        solutions.drain(..).for_each(|s| render(&s));
+    }
+    let rest: Vec<Solution> = session.finish().collect();
+    rest.iter().for_each(render);
+});
