@@ -6,14 +6,14 @@
 
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 pub use coastnav_core::config::{ConfigError, SolverConfig};
 use coastnav_core::nav::filter::FilterConfig;
-pub use coastnav_daemon::config::{DaemonConfig, DEFAULT_GPSD};
+pub use coastnav_daemon::config::{DaemonConfig, Spec, DEFAULT_GPSD};
 
 /// The whole file.
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
     pub solver: SolverConfig,
@@ -36,20 +36,34 @@ impl Config {
         })
     }
 
+    /// The TOML syntax first, then the sections from the table, so that a value
+    /// of the wrong type (or a string key that does not parse) names its full key.
     pub fn parse(text: &str) -> Result<Config, ConfigError> {
-        let cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        let table: toml::Table = toml::from_str(text).map_err(|e| ConfigError::Parse {
             path: PathBuf::new(),
             message: e.message().to_string(),
+        })?;
+        let cfg: Config = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            let key = e.path().to_string();
+            let message = e.inner().message().to_string();
+            if key.is_empty() || key == "." {
+                ConfigError::Parse {
+                    path: PathBuf::new(),
+                    message,
+                }
+            } else {
+                ConfigError::Key { key, message }
+            }
         })?;
         cfg.validate()?;
         Ok(cfg)
     }
 
-    /// Range checks of every section, naming the key.
+    /// Range checks of every section, each by the section that owns it, naming the full key.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        self.solver.validate()?;
-        coastnav_core::config::validate_filter(&self.filter)?;
-        self.daemon.validate()
+        self.solver.validate("solver")?;
+        self.filter.validate("filter")?;
+        self.daemon.validate("daemon")
     }
 }
 

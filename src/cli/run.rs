@@ -6,9 +6,8 @@ use std::time::Duration;
 
 use anyhow::Context;
 
-use crate::config::{Config, ConfigError};
+use crate::config::{Config, ConfigError, Spec};
 use coastnav_daemon::record::RecordConfig;
-use coastnav_daemon::source::SourceSpec;
 use coastnav_daemon::{Daemon, DaemonOptions};
 
 #[derive(clap::Args)]
@@ -73,27 +72,30 @@ fn options(args: RunArgs) -> anyhow::Result<DaemonOptions> {
         None => Config::default(),
     };
     let d = &mut cfg.daemon;
-    d.source = args.source.or(d.source.take());
+    if let Some(s) = &args.source {
+        d.source = Some(Spec::parse_as("daemon.source", s).context("command-line options")?);
+    }
     d.socket = args.socket.or(d.socket.take());
     if let Some(g) = args.gpsd {
         d.gpsd = if g == "off" { String::new() } else { g };
     }
     d.record_dir = args.record.or(d.record_dir.take());
-    d.nmea_out = args.nmea_out.or(d.nmea_out.take());
+    if let Some(n) = &args.nmea_out {
+        d.nmea_out = Some(Spec::parse_as("daemon.nmea_out", n).context("command-line options")?);
+    }
     if let Some(osc) = args.oscillator {
         cfg.filter.oscillator = osc;
     }
     cfg.validate().context("command-line options")?;
     let d = &cfg.daemon;
-    let source_name = d.source.clone().ok_or(ConfigError::InvalidText {
-        key: "daemon.source",
+    let source = d.source.clone().ok_or(ConfigError::InvalidText {
+        key: "daemon.source".into(),
         value: String::new(),
         why: "no source: give --source or daemon.source".into(),
     })?;
-    let source: SourceSpec = source_name.parse()?;
     Ok(DaemonOptions {
-        source,
-        source_name,
+        source: source.value,
+        source_name: source.text,
         socket: d.socket_path(),
         socket_mode: d.socket_mode,
         gpsd: d.gpsd_addr()?,
@@ -104,7 +106,7 @@ fn options(args: RunArgs) -> anyhow::Result<DaemonOptions> {
             max_bytes: (d.record_max_mb > 0.0).then_some((d.record_max_mb * 1e6) as u64),
             max_age_s: (d.record_max_age_s > 0.0).then_some(d.record_max_age_s),
         }),
-        nmea_out: d.nmea_out.as_deref().map(str::parse).transpose()?,
+        nmea_out: d.nmea_out.as_ref().map(|n| n.value.clone()),
         exit_at_end: args.exit_at_end,
         wait_clients: args.wait_clients,
         solver: cfg.solver,

@@ -4,12 +4,12 @@
 
 /// `ok` must hold and `value` be finite (NaN and infinities are never valid);
 /// otherwise the error `invalid` makes of the key, the value and why.
-pub fn check_value<E>(
-    key: &'static str,
+pub fn check_value<K, E>(
+    key: K,
     value: f64,
     ok: bool,
     why: &'static str,
-    invalid: impl FnOnce(&'static str, f64, &'static str) -> E,
+    invalid: impl FnOnce(K, f64, &'static str) -> E,
 ) -> Result<(), E> {
     if value.is_finite() && ok {
         Ok(())

@@ -1,5 +1,7 @@
 //! The engine's configuration sections (`[solver]`, `[filter]`): parsed strictly
 //! (unknown keys are errors), then checked (units, ranges) before anything runs.
+//! Each section's struct checks its own keys next to its definition
+//! (`validate(prefix)`, with [`Keys`]), so that every error names the full key.
 //! The file as a whole is composed by the binary, which adds the daemon's section.
 
 use std::path::PathBuf;
@@ -9,9 +11,7 @@ use serde::Deserialize;
 use crate::check::check_value;
 use crate::integrity::araim::AraimConfig;
 use crate::integrity::raim::RaimConfig;
-use crate::nav::filter::FilterConfig;
 use crate::nav::measurement::ModelConfig;
-use crate::nav::oscillator::Oscillator;
 use crate::nav::wls::WlsConfig;
 
 #[derive(Debug, thiserror::Error)]
@@ -21,20 +21,68 @@ pub enum ConfigError {
     Read { path: PathBuf, source: std::io::Error },
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },
-    #[error("filter.oscillator: {message}")]
-    Oscillator { message: String },
+    /// A key's value is of the wrong type or shape (the TOML layer's message).
+    #[error("{key}: {message}")]
+    Key { key: String, message: String },
+    #[error("{key}: {message}")]
+    Oscillator { key: String, message: String },
     #[error("{key} = {value:?}: {why}")]
-    InvalidText {
-        key: &'static str,
-        value: String,
-        why: String,
-    },
+    InvalidText { key: String, value: String, why: String },
     #[error("{key} = {value}: {why}")]
-    Invalid {
-        key: &'static str,
-        value: f64,
-        why: &'static str,
-    },
+    Invalid { key: String, value: f64, why: &'static str },
+}
+
+impl ConfigError {
+    /// The full key the error is about (`solver.araim.p_sat`), when it is about one.
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            ConfigError::Key { key, .. }
+            | ConfigError::Oscillator { key, .. }
+            | ConfigError::InvalidText { key, .. }
+            | ConfigError::Invalid { key, .. } => Some(key),
+            ConfigError::Read { .. } | ConfigError::Parse { .. } => None,
+        }
+    }
+}
+
+/// The keys of one section under its prefix (`solver.araim`): every check is
+/// written next to the field it checks, and its error names the full key.
+#[derive(Debug, Clone, Copy)]
+pub struct Keys<'a>(pub &'a str);
+
+impl Keys<'_> {
+    /// `prefix.name` (just `name` at the top level).
+    pub fn key(&self, name: &str) -> String {
+        if self.0.is_empty() {
+            name.to_string()
+        } else {
+            format!("{}.{name}", self.0)
+        }
+    }
+
+    /// `ok` holds and `value` is finite (NaN and infinities never pass).
+    pub fn check(&self, name: &str, value: f64, ok: bool, why: &'static str) -> Result<(), ConfigError> {
+        check_value(name, value, ok, why, |name, value, why| ConfigError::Invalid {
+            key: self.key(name),
+            value,
+            why,
+        })
+    }
+
+    /// `value` is finite and within `lo..=hi`.
+    pub fn within(&self, name: &str, value: f64, lo: f64, hi: f64, why: &'static str) -> Result<(), ConfigError> {
+        self.check(name, value, (lo..=hi).contains(&value), why)
+    }
+
+    /// `value` is finite and within `lo < value <= hi`.
+    pub fn above(&self, name: &str, value: f64, lo: f64, hi: f64, why: &'static str) -> Result<(), ConfigError> {
+        self.check(name, value, value > lo && value <= hi, why)
+    }
+
+    /// A probability or budget strictly inside (0, 1).
+    pub fn probability(&self, name: &str, value: f64, why: &'static str) -> Result<(), ConfigError> {
+        self.check(name, value, value > 0.0 && value < 1.0, why)
+    }
 }
 
 /// Settings of the solver.
@@ -79,122 +127,29 @@ impl SolverConfig {
             max_gdop: self.max_gdop,
         }
     }
-    /// Range checks of every number, naming the key.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        let s = self;
-        let m = &s.model;
-        let e = &m.error;
-        check(
-            "solver.model.elevation_mask_deg",
-            m.elevation_mask_deg,
-            (-90.0..=90.0).contains(&m.elevation_mask_deg),
-            "must be within -90..90 degrees",
+    /// Range checks of every number of `[solver]` and its subsections, each error
+    /// naming its full key under `prefix` (`solver`).
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        let k = Keys(prefix);
+        // GDOP is never below ~1.5 (four satellites at best); RTKLIB's MAXGDOP is 30
+        k.above("max_gdop", self.max_gdop, 1.0, 1000.0, "must be within 1..1000")?;
+        // DO-229 assumes 100 s; beyond an hour the ionosphere's code-carrier divergence dominates
+        k.within(
+            "smoothing_window_s",
+            self.smoothing_window_s,
+            0.0,
+            3600.0,
+            "must be within 0..3600 s (0 disables smoothing)",
         )?;
-        check("solver.max_gdop", s.max_gdop, s.max_gdop > 0.0, "must be positive")?;
-        check(
-            "solver.smoothing_window_s",
-            s.smoothing_window_s,
-            s.smoothing_window_s >= 0.0,
-            "must be >= 0 (0 disables smoothing)",
+        k.within(
+            "smoothing_step_gate_m",
+            self.smoothing_step_gate_m,
+            0.0,
+            1000.0,
+            "must be within 0..1000 m (0 disables the gate)",
         )?;
-        check(
-            "solver.smoothing_step_gate_m",
-            s.smoothing_step_gate_m,
-            s.smoothing_step_gate_m >= 0.0,
-            "must be >= 0 (0 disables the gate)",
-        )?;
-        let r = &s.raim;
-        check(
-            "solver.raim.p_fa",
-            r.p_fa,
-            r.p_fa > 0.0 && r.p_fa < 0.5,
-            "must be within 0..0.5",
-        )?;
-        check(
-            "solver.raim.p_md",
-            r.p_md,
-            r.p_md > 0.0 && r.p_md < 0.5,
-            "must be within 0..0.5",
-        )?;
-        check("solver.raim.hal_m", r.hal_m, r.hal_m > 0.0, "must be positive")?;
-        check("solver.raim.val_m", r.val_m, r.val_m > 0.0, "must be positive")?;
-        check(
-            "solver.raim.max_exclusions",
-            r.max_exclusions as f64,
-            r.max_exclusions <= 2,
-            "must be 0, 1 or 2",
-        )?;
-        check(
-            "solver.raim.exclusion_hold_s",
-            r.exclusion_hold_s,
-            r.exclusion_hold_s >= 0.0,
-            "must be >= 0",
-        )?;
-        check(
-            "solver.model.sigma_iono_uncorrected_vert_m",
-            m.sigma_iono_uncorrected_vert_m,
-            m.sigma_iono_uncorrected_vert_m > 0.0,
-            "must be positive",
-        )?;
-        check(
-            "solver.model.error.sigma_noise_m",
-            e.sigma_noise_m,
-            e.sigma_noise_m > 0.0,
-            "must be positive",
-        )?;
-        check(
-            "solver.model.error.cno_ref_dbhz",
-            e.cno_ref_dbhz,
-            e.cno_ref_dbhz > 0.0 && e.cno_ref_dbhz < 100.0,
-            "must be within 0..100 dB-Hz",
-        )?;
-        if let Some(u) = e.sigma_ura_m {
-            check("solver.model.error.sigma_ura_m", u, u > 0.0, "must be positive")?;
-        }
-        Ok(())
+        self.model.validate(&k.key("model"))?;
+        self.raim.validate(&k.key("raim"))?;
+        self.araim.validate(&k.key("araim"))
     }
-}
-
-/// Range checks of `[filter]`, naming the key.
-pub fn validate_filter(f: &FilterConfig) -> Result<(), ConfigError> {
-    check(
-        "filter.random_walk_m_per_sqrt_s",
-        f.random_walk_m_per_sqrt_s,
-        f.random_walk_m_per_sqrt_s > 0.0,
-        "must be positive",
-    )?;
-    check(
-        "filter.jump_tolerance_m",
-        f.jump_tolerance_m,
-        f.jump_tolerance_m > 0.0 && f.jump_tolerance_m < 1.5e5,
-        "must be within 0..150 km (half a millisecond)",
-    )?;
-    check(
-        "filter.error_correlation_s",
-        f.error_correlation_s,
-        f.error_correlation_s >= 0.0,
-        "must be 0 (white errors) or positive",
-    )?;
-    check(
-        "filter.white_error_fraction",
-        f.white_error_fraction,
-        f.white_error_fraction > 0.0 && f.white_error_fraction <= 1.0,
-        "must be within 0..1 (0 excluded: some noise is always white)",
-    )?;
-    check(
-        "filter.anomaly_sigmas",
-        f.anomaly_sigmas,
-        f.anomaly_sigmas > 1.0,
-        "must be above 1",
-    )?;
-    Oscillator::resolve(&f.oscillator).map_err(|e| ConfigError::Oscillator { message: e.to_string() })?;
-    Ok(())
-}
-
-fn check(key: &'static str, value: f64, ok: bool, why: &'static str) -> Result<(), ConfigError> {
-    check_value(key, value, ok, why, |key, value, why| ConfigError::Invalid {
-        key,
-        value,
-        why,
-    })
 }

@@ -1,18 +1,22 @@
 //! `[daemon]`: what `coastnav run` reads and where it serves, checked at load.
 
+use std::fmt::Display;
 use std::path::PathBuf;
+use std::str::FromStr;
 
-use coastnav_core::check::check_value;
-use coastnav_core::config::ConfigError;
-use serde::Deserialize;
+use coastnav_core::config::{ConfigError, Keys};
+use serde::{Deserialize, Serialize};
+
+use crate::serve::nmea_out::NmeaOutSpec;
+use crate::source::SourceSpec;
 
 /// `[daemon]`: what `coastnav run` reads and where it serves.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DaemonConfig {
     /// `serial:..`, `tcp:..` or `replay:..` (see `daemon::source`); required
     /// unless `--source` is given.
-    pub source: Option<String>,
+    pub source: Option<Spec<SourceSpec>>,
     /// The native Unix socket; `None`: [`DaemonConfig::default_socket`].
     pub socket: Option<PathBuf>,
     /// Permissions of the socket file (owner and group may connect).
@@ -30,7 +34,55 @@ pub struct DaemonConfig {
     /// Allow the gpsd listener on a non-loopback address.
     pub listen_any: bool,
     /// NMEA out: `DEVICE[?baud=N]` or `pty:PATH` (see `daemon::nmea_out`).
-    pub nmea_out: Option<String>,
+    pub nmea_out: Option<Spec<NmeaOutSpec>>,
+}
+
+/// A string key parsed once, when the file is read (or the flag given), and
+/// kept with its text: the gpsd DEVICE path is the source as written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Spec<T> {
+    pub text: String,
+    pub value: T,
+}
+
+impl<T: FromStr> FromStr for Spec<T> {
+    type Err = T::Err;
+
+    fn from_str(s: &str) -> Result<Self, T::Err> {
+        Ok(Spec {
+            text: s.to_string(),
+            value: s.parse()?,
+        })
+    }
+}
+
+impl<T: FromStr> Spec<T>
+where
+    T::Err: Display,
+{
+    /// A flag's value, parsed as the key `key` would be; the error names the key.
+    pub fn parse_as(key: &str, text: &str) -> Result<Self, ConfigError> {
+        text.parse().map_err(|e: T::Err| ConfigError::InvalidText {
+            key: key.to_string(),
+            value: text.to_string(),
+            why: e.to_string(),
+        })
+    }
+}
+
+impl<'de, T: FromStr> Deserialize<'de> for Spec<T>
+where
+    T::Err: Display,
+{
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+impl<T> Serialize for Spec<T> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&self.text)
+    }
 }
 
 /// gpsd's own port, on loopback only.
@@ -73,7 +125,7 @@ impl DaemonConfig {
             return Ok(None);
         }
         let invalid = |why: &str| ConfigError::InvalidText {
-            key: "daemon.gpsd",
+            key: "daemon.gpsd".into(),
             value: self.gpsd.clone(),
             why: why.into(),
         };
@@ -89,63 +141,46 @@ impl DaemonConfig {
         Ok(Some(addr))
     }
 
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        parses::<crate::source::SourceSpec>("daemon.source", &self.source)?;
-        parses::<crate::serve::nmea_out::NmeaOutSpec>("daemon.nmea_out", &self.nmea_out)?;
+    /// Range checks, each error naming its full key under `prefix` (`daemon`);
+    /// `source` and `nmea_out` were parsed when read.
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        let k = Keys(prefix);
         if self.socket_mode > 0o777 {
             return Err(ConfigError::InvalidText {
-                key: "daemon.socket_mode",
+                key: k.key("socket_mode"),
                 value: format!("{:#o}", self.socket_mode),
                 why: "must be permission bits within 0o000..0o777".into(),
             });
         }
-        check(
-            "daemon.record_max_mb",
+        // a terabyte per file at most
+        k.within(
+            "record_max_mb",
             self.record_max_mb,
-            self.record_max_mb >= 0.0,
-            "must be >= 0 (0: no size rotation)",
+            0.0,
+            1e6,
+            "must be within 0..1000000 MB (0: no size rotation)",
         )?;
-        check(
-            "daemon.record_max_age_s",
+        k.within(
+            "record_max_age_s",
             self.record_max_age_s,
-            self.record_max_age_s >= 0.0,
-            "must be >= 0 (0: no time rotation)",
+            0.0,
+            31.0 * 86400.0,
+            "must be within 0..2678400 s (0: no time rotation; at most 31 days)",
         )?;
-        check(
-            "daemon.queue_depth",
+        k.check(
+            "queue_depth",
             self.queue_depth as f64,
             (1..=1 << 20).contains(&self.queue_depth),
             "must be within 1..1048576 messages",
         )?;
-        check(
-            "daemon.status_interval_s",
+        // a status line at least once a day
+        k.above(
+            "status_interval_s",
             self.status_interval_s,
-            self.status_interval_s > 0.0,
-            "must be positive",
+            0.0,
+            86400.0,
+            "must be within 0..86400 s (0 excluded)",
         )?;
         self.gpsd_addr().map(|_| ())
     }
-}
-
-/// A string key, when set, parses as a `T`; the error names the key.
-fn parses<T: std::str::FromStr>(key: &'static str, value: &Option<String>) -> Result<(), ConfigError>
-where
-    T::Err: std::fmt::Display,
-{
-    match value {
-        Some(v) => v.parse::<T>().map(drop).map_err(|e| ConfigError::InvalidText {
-            key,
-            value: v.clone(),
-            why: e.to_string(),
-        }),
-        None => Ok(()),
-    }
-}
-
-fn check(key: &'static str, value: f64, ok: bool, why: &'static str) -> Result<(), ConfigError> {
-    check_value(key, value, ok, why, |key, value, why| ConfigError::Invalid {
-        key,
-        value,
-        why,
-    })
 }

@@ -13,6 +13,7 @@ use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::stats::{normal_q_fast, normal_q_inv_fast, normal_q_inv_rough, NORMAL_Q_INV_ROUGH_ERR};
+use crate::config::{ConfigError, Keys};
 use crate::nav::measurement::Row;
 use crate::nav::wls::{Prior, WlsFix, NUNK};
 use crate::obs::MAX_SV;
@@ -78,21 +79,62 @@ impl Default for AraimConfig {
 }
 
 impl AraimConfig {
-    fn check(&self) -> Result<(), AraimUnavailable> {
-        let prob = |p: f64| (0.0..1.0).contains(&p);
-        let budget = |p: f64| p > 0.0 && p < 1.0;
-        let priors = [self.p_sat, self.p_const, self.p_clock, self.p_thres, self.p_emt];
-        let budgets = [self.p_hmi_vert, self.p_hmi_hor, self.p_fa_vert, self.p_fa_hor];
-        if !(priors.into_iter().all(prob) && budgets.into_iter().all(budget)) {
-            return Err(AraimUnavailable::BadInput("configured probability outside (0, 1)"));
-        }
-        let positive = |v: f64| v.is_finite() && v > 0.0;
-        if !(positive(self.pl_tolerance_m) && self.b_nom_m.is_finite()) || self.b_nom_m < 0.0 {
-            return Err(AraimUnavailable::BadInput(
-                "configured tolerance or bias not finite and positive",
-            ));
-        }
-        Ok(())
+    /// Range checks at load, each error naming its full key under `prefix`
+    /// (`solver.araim`); [`mhss`] takes a validated configuration.
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        let k = Keys(prefix);
+        // fault priors: 0 leaves that fault out; 1 would be a certain fault
+        let prior = "must be within 0..1 (1 excluded; 0: never faulted)";
+        k.check("p_sat", self.p_sat, (0.0..1.0).contains(&self.p_sat), prior)?;
+        k.check("p_const", self.p_const, (0.0..1.0).contains(&self.p_const), prior)?;
+        k.check("p_clock", self.p_clock, (0.0..1.0).contains(&self.p_clock), prior)?;
+        let open = "must be within 0..1 (both excluded)";
+        k.probability("p_thres", self.p_thres, open)?;
+        k.probability("p_hmi_vert", self.p_hmi_vert, open)?;
+        k.probability("p_hmi_hor", self.p_hmi_hor, open)?;
+        k.probability("p_fa_vert", self.p_fa_vert, open)?;
+        k.probability("p_fa_hor", self.p_fa_hor, open)?;
+        k.probability("p_emt", self.p_emt, open)?;
+        // one constellation: its fault is never monitored, so it must fit the budget
+        k.check(
+            "p_const",
+            self.p_const,
+            self.p_const < self.p_hmi_vert + self.p_hmi_hor,
+            "must be below p_hmi_vert + p_hmi_hor (an unmonitored constellation fault \
+             above the integrity budget leaves no epoch with protection levels)",
+        )?;
+        // ADD b_nom for GPS: 0.75 m; a nominal bias of metres is a fault, not a bias
+        k.within("b_nom_m", self.b_nom_m, 0.0, 10.0, "must be within 0..10 m")?;
+        // ADD TOL_PL: 5 cm; the bisection has no end at 0 and is coarse beyond a metre
+        k.within(
+            "pl_tolerance_m",
+            self.pl_tolerance_m,
+            1e-4,
+            1.0,
+            "must be within 0.0001..1 m",
+        )
+    }
+
+    /// What [`AraimConfig::validate`] guarantees, cheaply (debug builds, per epoch).
+    fn is_valid(&self) -> bool {
+        let prob = |p: f64| p > 0.0 && p < 1.0;
+        [self.p_sat, self.p_const, self.p_clock]
+            .into_iter()
+            .all(|p| (0.0..1.0).contains(&p))
+            && [
+                self.p_thres,
+                self.p_hmi_vert,
+                self.p_hmi_hor,
+                self.p_fa_vert,
+                self.p_fa_hor,
+                self.p_emt,
+            ]
+            .into_iter()
+            .all(prob)
+            && self.b_nom_m >= 0.0
+            && self.b_nom_m.is_finite()
+            && self.pl_tolerance_m > 0.0
+            && self.pl_tolerance_m.is_finite()
     }
 }
 
@@ -202,7 +244,7 @@ pub fn clock_row(sigma_m: f64, residual_m: f64) -> AraimRow {
 
 /// Protection levels, detection and EMT from the rows of one epoch (ADD v3.1).
 pub fn mhss(rows: &[AraimRow], cfg: &AraimConfig) -> Result<Mhss, AraimUnavailable> {
-    cfg.check()?;
+    debug_assert!(cfg.is_valid(), "AraimConfig not validated: {cfg:?}");
     check_rows(rows)?;
     let geom = Geometry::new(rows).ok_or(AraimUnavailable::Singular)?;
     let fault_free = geom.solution(0).ok_or(AraimUnavailable::Singular)?;
@@ -867,7 +909,8 @@ mod tests {
         two_clocks.push(clock_row(1.0));
         assert!(matches!(mhss(&two_clocks, &cfg), Err(AraimUnavailable::BadInput(_))));
         let nan_cfg = AraimConfig { p_sat: f64::NAN, ..cfg };
-        assert!(matches!(mhss(&good, &nan_cfg), Err(AraimUnavailable::BadInput(_))));
+        let e = nan_cfg.validate("solver.araim").unwrap_err();
+        assert_eq!(e.key(), Some("solver.araim.p_sat"), "{e}");
     }
 
     #[test]

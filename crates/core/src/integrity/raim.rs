@@ -8,6 +8,7 @@ use nalgebra::{Matrix2, Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::stats::{chi2_inv_upper, normal_q_inv};
+use crate::config::{ConfigError, Keys};
 use crate::nav::wls::{Prior, WlsFix};
 use crate::obs::MAX_SV;
 
@@ -67,6 +68,49 @@ impl Default for RaimConfig {
             emt_limit_m: 15.0,
             sigma_acc_up_limit_m: 1.87,
         }
+    }
+}
+
+impl RaimConfig {
+    /// Range checks, each error naming its full key under `prefix` (`solver.raim`).
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        let k = Keys(prefix);
+        // a test that alarms or misses half the time detects nothing
+        let half = "must be within 0..0.5 (0 excluded)";
+        k.check("p_fa", self.p_fa, self.p_fa > 0.0 && self.p_fa < 0.5, half)?;
+        k.check("p_md", self.p_md, self.p_md > 0.0 && self.p_md < 0.5, half)?;
+        // LPV-200: 40 / 35 m; the widest (oceanic, 4 NM) HAL is 7.4 km
+        let limit = "must be within 0..10000 m (0 excluded)";
+        k.above("hal_m", self.hal_m, 0.0, 1e4, limit)?;
+        k.above("val_m", self.val_m, 0.0, 1e4, limit)?;
+        k.check(
+            "max_exclusions",
+            self.max_exclusions as f64,
+            self.max_exclusions <= 2,
+            "must be 0, 1 or 2",
+        )?;
+        k.within(
+            "exclusion_hold_s",
+            self.exclusion_hold_s,
+            0.0,
+            86400.0,
+            "must be within 0..86400 s (at most a day)",
+        )?;
+        // ARAIM ADD LPV-200: EMT 15 m, sigma_acc,up 1.87 m
+        k.above(
+            "emt_limit_m",
+            self.emt_limit_m,
+            0.0,
+            1000.0,
+            "must be within 0..1000 m (0 excluded)",
+        )?;
+        k.above(
+            "sigma_acc_up_limit_m",
+            self.sigma_acc_up_limit_m,
+            0.0,
+            100.0,
+            "must be within 0..100 m (0 excluded)",
+        )
     }
 }
 

@@ -24,7 +24,9 @@ use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::clock::ClockModel;
+use super::oscillator::Oscillator;
 use super::wls::{Prior, WlsFix};
+use crate::config::{ConfigError, Keys};
 use crate::gnss::constants::C_MPS;
 use crate::gnss::time::GpsTime;
 
@@ -137,6 +139,57 @@ impl Default for FilterConfig {
             // tracking noise (0.36 m, DO-229) against a 1.5-3 m single-frequency budget
             white_error_fraction: 0.1,
         }
+    }
+}
+
+impl FilterConfig {
+    /// Range checks of `[filter]`, each error naming its full key under `prefix`
+    /// (`filter`); the oscillator must name a preset or a readable preset file.
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        let k = Keys(prefix);
+        // the random-walk position model's process noise: 1 km per sqrt(s) is beyond any vehicle
+        k.above(
+            "random_walk_m_per_sqrt_s",
+            self.random_walk_m_per_sqrt_s,
+            0.0,
+            1000.0,
+            "must be within 0..1000 m/sqrt(s) (0 excluded)",
+        )?;
+        // a jump is a whole number of milliseconds: the tolerance must stay below half of one
+        k.check(
+            "jump_tolerance_m",
+            self.jump_tolerance_m,
+            self.jump_tolerance_m > 0.0 && self.jump_tolerance_m < 1.5e5,
+            "must be within 0..150 km (half a millisecond)",
+        )?;
+        k.above(
+            "anomaly_sigmas",
+            self.anomaly_sigmas,
+            1.0,
+            1000.0,
+            "must be above 1 and at most 1000",
+        )?;
+        // orbit and atmosphere errors decorrelate within hours; beyond a day they are
+        // biases, and the Gauss-Markov process noise underflows to zero (singular)
+        k.within(
+            "error_correlation_s",
+            self.error_correlation_s,
+            0.0,
+            86400.0,
+            "must be within 0..86400 s (0: white errors; at most a day)",
+        )?;
+        k.above(
+            "white_error_fraction",
+            self.white_error_fraction,
+            0.0,
+            1.0,
+            "must be within 0..1 (0 excluded: some noise is always white)",
+        )?;
+        Oscillator::resolve(&self.oscillator).map_err(|e| ConfigError::Oscillator {
+            key: k.key("oscillator"),
+            message: e.to_string(),
+        })?;
+        Ok(())
     }
 }
 

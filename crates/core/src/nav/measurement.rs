@@ -4,6 +4,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use crate::config::{ConfigError, Keys};
 use crate::gnss::constants::{C_MPS, OMEGA_E_RADPS};
 use crate::gnss::corrections::{KlobucharParams, MopsZenith};
 use crate::gnss::ephemeris::{EphemerisIssue, NavStore, SatState};
@@ -69,6 +70,47 @@ impl ErrorModel {
     pub fn sigma_ura_m(&self, broadcast_ura_m: f64) -> f64 {
         self.sigma_ura_m.unwrap_or(broadcast_ura_m)
     }
+
+    /// Range checks, each error naming its full key under `prefix` (`solver.model.error`).
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        let k = Keys(prefix);
+        // code noise: decimetres for any receiver after smoothing, metres before
+        k.above(
+            "sigma_noise_m",
+            self.sigma_noise_m,
+            0.0,
+            100.0,
+            "must be within 0..100 m (0 excluded)",
+        )?;
+        if let Some(u) = self.sigma_ura_m {
+            // IS-GPS-200: URA index 14 is 3072-6144 m; above, the satellite is unusable
+            k.above("sigma_ura_m", u, 0.0, 6144.0, "must be within 0..6144 m (0 excluded)")?;
+        }
+        // GPS L1 C/A is tracked at about 20-55 dB-Hz
+        k.within(
+            "cno_ref_dbhz",
+            self.cno_ref_dbhz,
+            10.0,
+            70.0,
+            "must be within 10..70 dB-Hz",
+        )?;
+        // the URA overbounds the orbit/clock error: the nominal part is at most all of it
+        k.above(
+            "ure_over_ura",
+            self.ure_over_ura,
+            0.0,
+            1.0,
+            "must be within 0..1 (0 excluded; ARAIM ADD: 2/3)",
+        )?;
+        // a residual above the whole delay would be a correction that adds error
+        k.within(
+            "iono_residual_fraction",
+            self.iono_residual_fraction,
+            0.0,
+            1.0,
+            "must be within 0..1 (RTKLIB: 0.5)",
+        )
+    }
 }
 
 /// Settings of the measurement model.
@@ -99,6 +141,33 @@ impl Default for ModelConfig {
             iono_fallback: true,
             sigma_iono_vert_m: None,
         }
+    }
+}
+
+impl ModelConfig {
+    /// Range checks, each error naming its full key under `prefix` (`solver.model`).
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        let k = Keys(prefix);
+        k.within(
+            "elevation_mask_deg",
+            self.elevation_mask_deg,
+            -90.0,
+            90.0,
+            "must be within -90..90 degrees",
+        )?;
+        // the vertical delay itself is 1-15 m typically, under 100 m in the worst storms
+        k.above(
+            "sigma_iono_uncorrected_vert_m",
+            self.sigma_iono_uncorrected_vert_m,
+            0.0,
+            100.0,
+            "must be within 0..100 m (0 excluded)",
+        )?;
+        if let Some(v) = self.sigma_iono_vert_m {
+            // 0: no ionospheric residual (a simulation, or a dual-frequency user)
+            k.within("sigma_iono_vert_m", v, 0.0, 100.0, "must be within 0..100 m")?;
+        }
+        self.error.validate(&k.key("error"))
     }
 }
 
