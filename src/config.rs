@@ -124,4 +124,203 @@ mod tests {
             .to_string();
         assert!(e.contains("walking"), "{e}");
     }
+
+    /// Every numeric key, with a value outside its range (each section's
+    /// `validate` says why). Optional numeric keys (absent by default) too.
+    const OUT_OF_RANGE: &[(&str, &str)] = &[
+        ("solver.max_gdop", "0.5"),
+        ("solver.smoothing_window_s", "-1"),
+        ("solver.smoothing_step_gate_m", "-1"),
+        ("solver.model.elevation_mask_deg", "95"),
+        ("solver.model.sigma_iono_uncorrected_vert_m", "0"),
+        ("solver.model.sigma_iono_vert_m", "-1"),
+        ("solver.model.error.sigma_noise_m", "0"),
+        ("solver.model.error.sigma_ura_m", "0"),
+        ("solver.model.error.cno_ref_dbhz", "100"),
+        ("solver.model.error.ure_over_ura", "1.5"),
+        ("solver.model.error.iono_residual_fraction", "-0.1"),
+        ("solver.raim.p_fa", "0.5"),
+        ("solver.raim.p_md", "0"),
+        ("solver.raim.hal_m", "0"),
+        ("solver.raim.val_m", "-35"),
+        ("solver.raim.max_exclusions", "3"),
+        ("solver.raim.exclusion_hold_s", "-1"),
+        ("solver.raim.emt_limit_m", "0"),
+        ("solver.raim.sigma_acc_up_limit_m", "0"),
+        ("solver.araim.p_sat", "2.0"),
+        ("solver.araim.p_const", "1"),
+        ("solver.araim.p_clock", "-1e-5"),
+        ("solver.araim.p_thres", "0"),
+        ("solver.araim.p_hmi_vert", "1"),
+        ("solver.araim.p_hmi_hor", "0"),
+        ("solver.araim.p_fa_vert", "1.5"),
+        ("solver.araim.p_fa_hor", "0"),
+        ("solver.araim.p_emt", "0"),
+        ("solver.araim.b_nom_m", "-0.75"),
+        ("solver.araim.pl_tolerance_m", "0"),
+        ("filter.random_walk_m_per_sqrt_s", "0"),
+        ("filter.jump_tolerance_m", "150000"),
+        ("filter.anomaly_sigmas", "1"),
+        ("filter.error_correlation_s", "1e308"),
+        ("filter.white_error_fraction", "0"),
+        ("daemon.socket_mode", "0o1777"),
+        ("daemon.queue_depth", "0"),
+        ("daemon.status_interval_s", "0"),
+        ("daemon.record_max_mb", "-1"),
+        ("daemon.record_max_age_s", "-1"),
+    ];
+
+    /// Optional keys that are not numbers (absent by default).
+    const OPTIONAL_TEXT: &[&str] = &["daemon.source", "daemon.socket", "daemon.record_dir", "daemon.nmea_out"];
+
+    /// Every key of the defaults, from the sections' own serialisation (so a key
+    /// added later is here by construction): (full key, value; null when optional).
+    fn leaves() -> (Vec<(String, serde_json::Value)>, Vec<String>) {
+        fn walk(
+            prefix: &str,
+            v: &serde_json::Value,
+            keys: &mut Vec<(String, serde_json::Value)>,
+            tables: &mut Vec<String>,
+        ) {
+            match v {
+                serde_json::Value::Object(m) => {
+                    tables.push(prefix.to_string());
+                    for (k, v) in m {
+                        let key = if prefix.is_empty() {
+                            k.clone()
+                        } else {
+                            format!("{prefix}.{k}")
+                        };
+                        walk(&key, v, keys, tables);
+                    }
+                }
+                leaf => keys.push((prefix.to_string(), leaf.clone())),
+            }
+        }
+        let (mut keys, mut tables) = (Vec::new(), Vec::new());
+        walk(
+            "",
+            &serde_json::to_value(Config::default()).unwrap(),
+            &mut keys,
+            &mut tables,
+        );
+        (keys, tables)
+    }
+
+    /// `key = value` in its section's table.
+    fn setting(key: &str, value: &str) -> String {
+        match key.rsplit_once('.') {
+            Some((table, name)) => format!("[{table}]\n{name} = {value}\n"),
+            None => format!("{key} = {value}\n"),
+        }
+    }
+
+    fn rejected_naming(text: &str, key: &str) {
+        let e = Config::parse(text).expect_err(text);
+        assert_eq!(e.key(), Some(key), "{text}: {e}");
+        assert!(e.to_string().starts_with(key), "{text}: {e}");
+    }
+
+    #[test]
+    fn every_key_is_checked_and_named() {
+        let (keys, _) = leaves();
+        let mut numeric = 0;
+        for (key, default) in &keys {
+            let bad = OUT_OF_RANGE.iter().find(|(k, _)| k == key).map(|(_, v)| *v);
+            let wrong_type = match default {
+                serde_json::Value::Number(_) => "\"x\"",
+                serde_json::Value::Null if bad.is_some() => "\"x\"",
+                serde_json::Value::Null => {
+                    assert!(
+                        OPTIONAL_TEXT.contains(&key.as_str()),
+                        "{key}: optional, neither in OUT_OF_RANGE nor OPTIONAL_TEXT"
+                    );
+                    "1"
+                }
+                serde_json::Value::String(_) => "1",
+                serde_json::Value::Bool(_) => "\"x\"",
+                other => panic!("{key} = {other}: no wrong-type value for this kind"),
+            };
+            rejected_naming(&setting(key, wrong_type), key);
+            if matches!(default, serde_json::Value::Number(_)) || bad.is_some() {
+                let bad = bad.unwrap_or_else(|| panic!("{key}: a numeric key without an entry in OUT_OF_RANGE"));
+                numeric += 1;
+                for v in [bad, "nan", "inf", "-inf"] {
+                    rejected_naming(&setting(key, v), key);
+                }
+            }
+        }
+        for (key, _) in OUT_OF_RANGE {
+            assert!(
+                keys.iter().any(|(k, _)| k == key),
+                "{key}: in OUT_OF_RANGE but not a key"
+            );
+        }
+        assert_eq!(numeric, OUT_OF_RANGE.len());
+    }
+
+    #[test]
+    fn unknown_keys_are_named_in_every_section() {
+        let (_, tables) = leaves();
+        assert!(tables.len() >= 8, "{tables:?}");
+        for t in &tables {
+            let key = if t.is_empty() {
+                "bogus_key".to_string()
+            } else {
+                format!("{t}.bogus_key")
+            };
+            rejected_naming(&setting(&key, "1"), &key);
+        }
+    }
+
+    #[test]
+    fn fuzz_repro_configs_are_rejected_naming_their_key() {
+        let cases = [
+            (
+                include_str!("../tests/data/fuzz-repro/config_psat2.toml"),
+                "solver.araim.p_sat",
+            ),
+            (
+                include_str!("../tests/data/fuzz-repro/config_pl_tolerance_0.toml"),
+                "solver.araim.pl_tolerance_m",
+            ),
+            (
+                include_str!("../tests/data/fuzz-repro/config_error_correlation_1e308.toml"),
+                "filter.error_correlation_s",
+            ),
+        ];
+        for (text, key) in cases {
+            rejected_naming(text, key);
+        }
+    }
+
+    #[test]
+    fn range_edges_and_cross_checks() {
+        // the edges a user may set are accepted
+        for text in [
+            "[filter]\nerror_correlation_s = 86400\n",
+            "[filter]\nerror_correlation_s = 0\n",
+            "[solver.araim]\np_sat = 0\np_clock = 0\n",
+            "[solver.model]\nsigma_iono_vert_m = 0.0\n",
+            "[solver.raim]\nmax_exclusions = 0\n",
+        ] {
+            Config::parse(text).unwrap_or_else(|e| panic!("{text}: {e}"));
+        }
+        // a constellation fault above the whole integrity budget is never monitorable
+        rejected_naming("[solver.araim]\np_const = 2e-7\n", "solver.araim.p_const");
+        let e = Config::parse("[solver.araim]\np_sat = 2.0\n").unwrap_err().to_string();
+        assert!(e.contains("within 0..1"), "{e}");
+    }
+
+    #[test]
+    fn source_and_nmea_out_are_parsed_once() {
+        let cfg = Config::parse("[daemon]\nsource = \"tcp:localhost:2101\"\nnmea_out = \"pty:/tmp/nmea\"\n").unwrap();
+        let source = cfg.daemon.source.unwrap();
+        assert_eq!(source.text, "tcp:localhost:2101");
+        assert!(matches!(source.value, coastnav_daemon::source::SourceSpec::Tcp { .. }));
+        assert!(matches!(
+            cfg.daemon.nmea_out.unwrap().value,
+            coastnav_daemon::serve::nmea_out::NmeaOutSpec::Pty { .. }
+        ));
+    }
 }
