@@ -28,7 +28,8 @@ pub enum ConfigError {
     Oscillator { key: String, message: String },
     #[error("{key} = {value:?}: {why}")]
     InvalidText { key: String, value: String, why: String },
-    #[error("{key} = {value}: {why}")]
+    /// `value` in Debug form: 1e308 stays short, 2.0 reads as a number.
+    #[error("{key} = {value:?}: {why}")]
     Invalid { key: String, value: f64, why: &'static str },
 }
 
