@@ -103,7 +103,7 @@ impl AraimConfig {
             "must be below p_hmi_vert + p_hmi_hor (an unmonitored constellation fault \
              above the integrity budget leaves no epoch with protection levels)",
         )?;
-        // ADD b_nom for GPS: 0.75 m; a nominal bias of metres is a fault, not a bias
+        // ADD b_nom for GPS: 0.75 m; beyond 10 m a nominal bias is a fault, not a bias
         k.within("b_nom_m", self.b_nom_m, 0.0, 10.0, "must be within 0..10 m")?;
         // ADD TOL_PL: 5 cm; the bisection has no end at 0 and is coarse beyond a metre
         k.within(
@@ -113,28 +113,6 @@ impl AraimConfig {
             1.0,
             "must be within 0.0001..1 m",
         )
-    }
-
-    /// What [`AraimConfig::validate`] guarantees, cheaply (debug builds, per epoch).
-    fn is_valid(&self) -> bool {
-        let prob = |p: f64| p > 0.0 && p < 1.0;
-        [self.p_sat, self.p_const, self.p_clock]
-            .into_iter()
-            .all(|p| (0.0..1.0).contains(&p))
-            && [
-                self.p_thres,
-                self.p_hmi_vert,
-                self.p_hmi_hor,
-                self.p_fa_vert,
-                self.p_fa_hor,
-                self.p_emt,
-            ]
-            .into_iter()
-            .all(prob)
-            && self.b_nom_m >= 0.0
-            && self.b_nom_m.is_finite()
-            && self.pl_tolerance_m > 0.0
-            && self.pl_tolerance_m.is_finite()
     }
 }
 
@@ -244,7 +222,11 @@ pub fn clock_row(sigma_m: f64, residual_m: f64) -> AraimRow {
 
 /// Protection levels, detection and EMT from the rows of one epoch (ADD v3.1).
 pub fn mhss(rows: &[AraimRow], cfg: &AraimConfig) -> Result<Mhss, AraimUnavailable> {
-    debug_assert!(cfg.is_valid(), "AraimConfig not validated: {cfg:?}");
+    // checked at load (no allocation unless it fails)
+    debug_assert!(
+        cfg.validate("solver.araim").is_ok(),
+        "AraimConfig not validated: {cfg:?}"
+    );
     check_rows(rows)?;
     let geom = Geometry::new(rows).ok_or(AraimUnavailable::Singular)?;
     let fault_free = geom.solution(0).ok_or(AraimUnavailable::Singular)?;
