@@ -19,7 +19,9 @@ fuzz_target!(|data: &[u8]| {
     let (nav_text, obs_text) = (&data[..split], data.get(split + 1..).unwrap_or_default());
     let mut store = NavStore::new();
     if let Ok(nav) = parse_nav(Box::new(Cursor::new(nav_text.to_vec())), "fuzz.nav") {
-        nav.ephemerides.into_iter().for_each(|e| store.insert(e));
+        for e in nav.ephemerides {
+            store.insert(e);
+        }
         store.iono = nav.iono;
         store.utc = nav.utc;
     }

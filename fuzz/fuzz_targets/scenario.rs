@@ -74,7 +74,7 @@ fn replace(v: &mut toml::Value, k: &mut usize, new: &toml::Value) -> bool {
             false
         }
         toml::Value::Array(a) => a.iter_mut().any(|x| replace(x, k, new)),
-        toml::Value::Table(t) => t.values_mut().any(|x| replace(x, k, new)),
+        toml::Value::Table(t) => t.iter_mut().any(|(_, x)| replace(x, k, new)),
         _ => false,
     }
 }
