@@ -9,7 +9,9 @@ use coastnav_core::ingest::rinex::nav::parse_nav;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(nav) = parse_nav(Box::new(Cursor::new(data.to_vec())), "fuzz") else { return };
+    let Ok(nav) = parse_nav(Box::new(Cursor::new(data.to_vec())), "fuzz") else {
+        return;
+    };
     let mut store = NavStore::new();
     for e in nav.ephemerides {
         store.insert(e);

@@ -25,7 +25,9 @@ fuzz_target!(|data: &[u8]| {
         store.iono = nav.iono;
         store.utc = nav.utc;
     }
-    let Ok(reader) = ObsReader::from_reader(Box::new(Cursor::new(obs_text.to_vec())), "fuzz.obs") else { return };
+    let Ok(reader) = ObsReader::from_reader(Box::new(Cursor::new(obs_text.to_vec())), "fuzz.obs") else {
+        return;
+    };
     let engine = Engine::from_config(Default::default(), &FilterConfig::default()).expect("default engine");
     let mut session = Session::new(engine, store);
     let mut solutions = Vec::new();

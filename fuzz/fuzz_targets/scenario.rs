@@ -92,7 +92,9 @@ fuzz_target!(|edits: Vec<Edit>| {
         replace(&mut tree, &mut k, &new);
     }
     let Ok(text) = toml::to_string(&tree) else { return };
-    let Ok(scenario) = toml::from_str::<Scenario>(&text) else { return };
+    let Ok(scenario) = toml::from_str::<Scenario>(&text) else {
+        return;
+    };
     if scenario.validate().is_err() {
         return;
     }
