@@ -22,6 +22,17 @@ pub struct UtcParams {
     pub dt_lsf_s: i32,
 }
 
+impl UtcParams {
+    /// A0, A1 and tot finite and inside what LNAV can broadcast (IS-GPS-200 Table 20-IX:
+    /// A0 32 bits x 2^-30 s, so |A0| <= 2 s; A1 24 bits x 2^-50, |A1| <= 2^-27; tot
+    /// 8 bits x 2^12 s, effective range 0..602112 s); for values read from files.
+    pub fn in_icd_range(&self) -> bool {
+        self.a0_s.abs() <= 2.0
+            && self.a1_s_per_s.abs() <= 1.0 / (1u64 << 27) as f64 * (1.0 + 1e-9)
+            && (0.0..=602_112.0).contains(&self.tot_s)
+    }
+}
+
 use super::constants::{C_MPS, GPS_PI};
 
 /// Geomagnetic-latitude bands of the DO-229 (Appendix J) vertical ionospheric
@@ -48,6 +59,16 @@ impl KlobucharParams {
 
     /// IS-GPS-200 20.3.3.5.2.5. Receiver latitude/longitude in radians, azimuth and
     /// elevation in radians, GPS time of week in seconds.
+    /// Every coefficient finite and inside what LNAV can broadcast (IS-GPS-200 Table 20-X:
+    /// 8-bit signed fields, alpha scales 2^-30, 2^-27, 2^-24, 2^-24, beta 2^11, 2^14, 2^16,
+    /// 2^16, so |alpha_n| <= 2^(7+scale)); for coefficients read from files.
+    pub fn in_icd_range(&self) -> bool {
+        const ALPHA_MAX: [f64; 4] = [1.0 / (1u64 << 23) as f64, 1.0 / (1u64 << 20) as f64, 1.0 / (1u64 << 17) as f64, 1.0 / (1u64 << 17) as f64];
+        const BETA_MAX: [f64; 4] = [(1u64 << 18) as f64, (1u64 << 21) as f64, (1u64 << 23) as f64, (1u64 << 23) as f64];
+        let ok = |v: &[f64; 4], max: &[f64; 4]| v.iter().zip(max).all(|(x, m)| x.abs() <= m * (1.0 + 1e-9));
+        ok(&self.alpha, &ALPHA_MAX) && ok(&self.beta, &BETA_MAX)
+    }
+
     pub fn delay(&self, lat_rad: f64, lon_rad: f64, az_rad: f64, el_rad: f64, tow_s: f64) -> IonoDelay {
         let el_sc = el_rad / GPS_PI;
         let psi = 0.0137 / (el_sc + 0.11) - 0.022;

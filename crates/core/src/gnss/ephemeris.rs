@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 
 use super::constants::{F_REL_S_PER_SQRT_M, MAX_GPS_PRN, MU_M3PS2, OMEGA_E_RADPS};
 use super::corrections::{KlobucharParams, UtcParams};
-use super::time::{wrap_week, GpsTime};
+use super::time::{wrap_week, GpsTime, MAX_WEEK};
 
 /// One GPS LNAV ephemeris + clock set, in SI units (angles in radians,
 /// as broadcast after scaling by the ICD's semicircles -> GPS_PI).
@@ -45,6 +45,76 @@ pub struct GpsEphemeris {
     pub fit_interval_h: f64,
 }
 
+/// An ephemeris value outside what IS-GPS-200 can broadcast: the set is not used.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("{field} = {value:e} is outside {min:e}..={max:e}")]
+pub struct OutOfRange {
+    pub field: &'static str,
+    pub value: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+/// Power of two as f64, for the ICD's scale factors.
+const fn p2(n: i32) -> f64 {
+    if n >= 0 {
+        (1u64 << n) as f64
+    } else {
+        1.0 / (1u64 << -n) as f64
+    }
+}
+
+/// Relative slack on the ranges below, for decimal text (RINEX) rounding at an end.
+const RANGE_SLACK: f64 = 1e-9;
+
+/// (field, min, max) of every numeric LNAV element, in this struct's SI units (angles in
+/// radians, GPS_PI per semicircle). From IS-GPS-200 Tables 20-I and 20-III: a signed field
+/// of `b` bits with scale 2^s spans +-2^(b-1+s), an unsigned one [0, 2^(b+s)); where the
+/// ICD gives a narrower effective range (e, sqrt(A), toe) that one is used.
+fn ranges(e: &GpsEphemeris) -> [(&'static str, f64, f64, f64); 23] {
+    use super::constants::GPS_PI;
+    let sym = |m: f64| (-m, m);
+    let (af0, af1, af2, tgd) = (sym(p2(-10)), sym(p2(-28)), sym(p2(-48)), sym(p2(-24)));
+    let harm_rad = sym(p2(-14)); // Cuc, Cus, Cic, Cis: 16 bits x 2^-29 rad
+    let harm_m = sym(p2(10)); // Crc, Crs: 16 bits x 2^-5 m
+    let angle = sym(GPS_PI); // M0, Omega0, omega, i0: 32 bits x 2^-31 semicircles
+    [
+        // toc 16 bits x 2^4 s, effective 0..604784; counted from toe's week, so one week
+        // either side for a toc and toe that straddle a week boundary
+        ("toc", e.toc_s, -WEEK_S_F, 2.0 * WEEK_S_F),
+        // toe: Table 20-III effective range 0..604784 s
+        ("toe", e.toe_s, 0.0, 604_784.0),
+        ("af0", e.af0_s, af0.0, af0.1),             // 22 bits x 2^-31 s
+        ("af1", e.af1_s_per_s, af1.0, af1.1),       // 16 bits x 2^-43 s/s
+        ("af2", e.af2_s_per_s2, af2.0, af2.1),      // 8 bits x 2^-55 s/s^2
+        ("TGD", e.tgd_s, tgd.0, tgd.1),             // 8 bits x 2^-31 s
+        ("sqrt(A)", e.sqrt_a_sqrtm, 2530.0, 8192.0), // effective range, m^1/2
+        ("e", e.e, 0.0, 0.03),                      // effective range
+        ("M0", e.m0_rad, angle.0, angle.1),
+        ("Omega0", e.omega0_rad, angle.0, angle.1),
+        ("omega", e.omega_rad, angle.0, angle.1),
+        ("i0", e.i0_rad, angle.0, angle.1),
+        // Delta n: 16 bits x 2^-43 semicircles/s
+        ("Delta n", e.delta_n_radps, -p2(-28) * GPS_PI, p2(-28) * GPS_PI),
+        // OMEGADOT: 24 bits x 2^-43 semicircles/s
+        ("OMEGADOT", e.omega_dot_radps, -p2(-20) * GPS_PI, p2(-20) * GPS_PI),
+        // IDOT: 14 bits x 2^-43 semicircles/s
+        ("IDOT", e.idot_radps, -p2(-30) * GPS_PI, p2(-30) * GPS_PI),
+        ("Cuc", e.cuc_rad, harm_rad.0, harm_rad.1),
+        ("Cus", e.cus_rad, harm_rad.0, harm_rad.1),
+        ("Cic", e.cic_rad, harm_rad.0, harm_rad.1),
+        ("Cis", e.cis_rad, harm_rad.0, harm_rad.1),
+        ("Crc", e.crc_m, harm_m.0, harm_m.1),
+        ("Crs", e.crs_m, harm_m.0, harm_m.1),
+        // hours; Table 20-XII's longest is 98 h, and beyond a week the +-half-week tk
+        // crossover (20.3.3.4.3) makes the interval meaningless
+        ("fit interval", e.fit_interval_h, 0.0, 168.0),
+        ("week", f64::from(e.week), 0.0, f64::from(MAX_WEEK)),
+    ]
+}
+
+const WEEK_S_F: f64 = super::constants::WEEK_S;
+
 /// Satellite position (ECEF at the transmit instant) and clock offset.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SatState {
@@ -61,6 +131,28 @@ const KEPLER_TOL_RAD: f64 = 1e-12;
 const KEPLER_MAX_ITER: usize = 30;
 
 impl GpsEphemeris {
+    /// Every time, clock term and orbit element inside the range IS-GPS-200 can
+    /// broadcast (see `ranges`); the URA may be infinite ("no prediction"), not NaN.
+    /// Files and decoders check this before a set is used: an absurd value (a toe of
+    /// 1e99 s, an af0 of -1e300 s) is never propagated.
+    pub fn check_ranges(&self) -> Result<(), OutOfRange> {
+        for (field, value, min, max) in ranges(self) {
+            let slack = RANGE_SLACK * min.abs().max(max.abs());
+            if !(value >= min - slack && value <= max + slack) {
+                return Err(OutOfRange { field, value, min, max });
+            }
+        }
+        if self.ura_m.is_nan() || self.ura_m < 0.0 {
+            return Err(OutOfRange {
+                field: "URA",
+                value: self.ura_m,
+                min: 0.0,
+                max: f64::INFINITY,
+            });
+        }
+        Ok(())
+    }
+
     pub fn toe(&self) -> GpsTime {
         GpsTime::new(self.week, self.toe_s)
     }
@@ -191,6 +283,7 @@ pub struct NavStore {
     by_prn: Vec<Vec<GpsEphemeris>>,
     pub iono: Option<KlobucharParams>,
     pub utc: Option<UtcParams>,
+    rejected: u64,
 }
 
 impl NavStore {
@@ -199,16 +292,29 @@ impl NavStore {
             by_prn: vec![Vec::new(); MAX_GPS_PRN as usize + 1],
             iono: None,
             utc: None,
+            rejected: 0,
         }
     }
 
+    /// Ephemerides [`NavStore::insert`] refused (PRN or a value out of range).
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+
     /// Add an ephemeris; an identical (toe, IODE) set replaces the old copy. Returns
-    /// false when the PRN is out of range.
+    /// false (and counts it in [`NavStore::rejected`]) when the PRN or a value is out of
+    /// range ([`GpsEphemeris::check_ranges`]).
     pub fn insert(&mut self, eph: GpsEphemeris) -> bool {
         if self.by_prn.is_empty() {
             *self = NavStore::new();
         }
+        if let Err(e) = eph.check_ranges() {
+            tracing::debug!(prn = eph.prn, "ephemeris not used: {e}");
+            self.rejected += 1;
+            return false;
+        }
         let Some(list) = self.by_prn.get_mut(eph.prn as usize).filter(|_| eph.prn > 0) else {
+            self.rejected += 1;
             return false;
         };
         let toe = eph.toe();
@@ -384,6 +490,33 @@ mod tests {
         assert_eq!(store.select(7, &sick.toe()).unwrap_err(), EphemerisIssue::Unhealthy);
         a.prn = 0;
         assert!(!store.insert(a));
+    }
+
+    #[test]
+    fn out_of_range_sets_are_refused_and_counted() {
+        assert_eq!(sample().check_ranges(), Ok(()));
+        let mut store = NavStore::new();
+        for bad in [
+            GpsEphemeris { toe_s: 1e99, ..sample() },
+            GpsEphemeris { af0_s: -1e300, ..sample() },
+            GpsEphemeris { e: f64::NAN, ..sample() },
+            GpsEphemeris { sqrt_a_sqrtm: 0.0, ..sample() },
+            GpsEphemeris { toc_s: f64::INFINITY, ..sample() },
+            GpsEphemeris { ura_m: f64::NAN, ..sample() },
+        ] {
+            assert!(bad.check_ranges().is_err(), "{bad:?}");
+            assert!(!store.insert(bad));
+        }
+        assert_eq!((store.len(), store.rejected()), (0, 6));
+        let edge = GpsEphemeris {
+            af0_s: -p2(-10),
+            toe_s: 604_784.0,
+            ura_m: f64::INFINITY,
+            ..sample()
+        };
+        assert_eq!(edge.check_ranges(), Ok(()));
+        let e = GpsEphemeris { af0_s: -1e300, ..sample() }.check_ranges().unwrap_err();
+        assert_eq!(e.field, "af0");
     }
 
     #[test]

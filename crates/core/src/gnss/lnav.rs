@@ -52,6 +52,8 @@ const DATA_MASK: u32 = 0x00FF_FFFF;
 const TOW_COUNT_S: f64 = 6.0;
 /// Reference weeks are clamped here so week arithmetic can never overflow (year ~42000).
 const MAX_REFERENCE_WEEK: u32 = 1 << 21;
+/// The last toe/toc of a week, s (IS-GPS-200 Tables 20-I and 20-III: effective range 604784).
+const MAX_TOE_TOC_S: f64 = 604_784.0;
 /// Half a week: a toe/toc further than this from the transmission time belongs to the adjacent week.
 const HALF_WEEK_S: f64 = WEEK_S / 2.0;
 
@@ -69,6 +71,10 @@ pub enum LnavError {
     BadSubframeId(u8),
     #[error("PRN {0} is outside 1..=32")]
     BadPrn(u8),
+    /// A complete set with a value outside its IS-GPS-200 range (the toc or toe field
+    /// past 604784 s, an eccentricity past 0.03, ...): never emitted.
+    #[error("ephemeris {0} out of range")]
+    OutOfRange(&'static str),
 }
 
 /// A complete, consistent data set decoded from the message.
@@ -111,7 +117,7 @@ pub struct LnavStats {
     pub subframes: u64,
     pub parity_failures: u64,
     pub bad_preamble: u64,
-    /// Wrong word count, bad subframe ID or PRN.
+    /// Wrong word count, bad subframe ID or PRN, an ephemeris out of range.
     pub other_rejects: u64,
     pub ephemerides: u64,
     pub iono_utc: u64,
@@ -993,17 +999,26 @@ struct SatState {
 impl SatState {
     /// A complete set whose three parts carry the same issue of data, not yet emitted.
     /// IODE(sf2) == IODE(sf3) == IODC & 0xFF guarantees the parts come from one upload.
-    fn take_new_set(&mut self, prn: u8) -> Option<GpsEphemeris> {
-        let (c, o2, o3) = (self.clock?, self.orbit2?, self.orbit3?);
+    /// A set with a value outside its range is reported once, as an error.
+    fn take_new_set(&mut self, prn: u8) -> Result<Option<GpsEphemeris>, LnavError> {
+        let (Some(c), Some(o2), Some(o3)) = (self.clock, self.orbit2, self.orbit3) else {
+            return Ok(None);
+        };
         if o2.iode != o3.iode || c.part.iodc & 0xFF != o2.iode {
-            return None;
+            return Ok(None);
         }
         let key = (o2.iode, (o2.toe_s / sf2::TOE.scale) as u32);
         if self.emitted == Some(key) {
-            return None;
+            return Ok(None);
         }
         self.emitted = Some(key);
-        Some(assemble(prn, &c, &o2, &o3))
+        // toc is 16 bits x 16 s, up to 1048560 s; IS-GPS-200 Table 20-I: effective range 604784 s
+        if c.part.toc_s > MAX_TOE_TOC_S {
+            return Err(LnavError::OutOfRange("toc"));
+        }
+        let eph = assemble(prn, &c, &o2, &o3);
+        eph.check_ranges().map_err(|e| LnavError::OutOfRange(e.field))?;
+        Ok(Some(eph))
     }
 }
 
@@ -1080,7 +1095,7 @@ impl LnavDecoder {
             5 => return Ok(None),
             id => return Err(LnavError::BadSubframeId(id)),
         }
-        Ok(sat.take_new_set(prn).map(LnavOutput::Ephemeris))
+        Ok(sat.take_new_set(prn)?.map(LnavOutput::Ephemeris))
     }
 
     /// Subframe 4 page 18, when its parameters differ from the last ones emitted.
@@ -1212,6 +1227,36 @@ mod tests {
         assert_eq!(d.push(25, &set.0, 2363), Ok(None));
         assert_eq!(d.push(25, &set.1, 2363), Ok(None));
         d.push(25, &set.2, 2363).unwrap()
+    }
+
+    #[test]
+    fn a_set_out_of_its_icd_range_is_rejected_once() {
+        // e = 0.2 fits the 32-bit field (up to 0.5) but not the 0.03 effective range
+        let eph = GpsEphemeris { e: 0.2, ..g25() };
+        let content = LnavContent {
+            eph: &eph,
+            iono: None,
+            utc: None,
+        };
+        let sf = |k: u32| encode_subframe(&content, G25_FRAME_TOW_S + 6 * k, WordPolarity::WholeWordComplemented);
+        let mut d = LnavDecoder::new();
+        assert_eq!(d.push(25, &sf(0), 2363), Ok(None));
+        assert_eq!(d.push(25, &sf(1), 2363), Ok(None));
+        assert_eq!(d.push(25, &sf(2), 2363), Err(LnavError::OutOfRange("e")));
+        assert_eq!(d.push(25, &sf(2), 2363), Ok(None), "reported once per set");
+        assert_eq!((d.stats().other_rejects, d.stats().ephemerides), (1, 0));
+    }
+
+    /// The set the three subframes carry, without the range check.
+    fn assemble_unchecked(prn: u8, words: [[u32; 10]; 3], polarity: WordPolarity, week: u32) -> GpsEphemeris {
+        let sf: Vec<Subframe> = words.iter().map(|w| checked_data(w, polarity).unwrap()).collect();
+        let part = ClockPart::read(&sf[0]);
+        let clock = ReceivedClock {
+            part,
+            week: resolve_week_10bit(part.wn, week),
+            tx_tow_s: Header::read(&sf[0]).tx_tow_s(),
+        };
+        assemble(prn, &clock, &OrbitPart2::read(&sf[1]), &OrbitPart3::read(&sf[2]))
     }
 
     fn assert_lsb(name: &str, got: f64, want: f64, lsb: f64) {
@@ -1597,9 +1642,12 @@ mod tests {
         let polarity = WordPolarity::WholeWordComplemented;
         let sf = |k: u32| encode_subframe(&content, G25_FRAME_TOW_S + 6 * k, polarity);
         let mut d = LnavDecoder::new();
-        let Some(LnavOutput::Ephemeris(e)) = push_set(&mut d, &(sf(0), sf(1), sf(2))) else {
-            panic!("IODE and IODC saturate to 255 and 1023: still one issue of data");
-        };
+        assert_eq!(d.push(25, &sf(0), 2363), Ok(None));
+        assert_eq!(d.push(25, &sf(1), 2363), Ok(None));
+        // IODE and IODC saturate to 255 and 1023: still one issue of data, but e and
+        // sqrt(A) are outside the ICD's effective ranges, so the decoder refuses the set
+        assert_eq!(d.push(25, &sf(2), 2363), Err(LnavError::OutOfRange("sqrt(A)")));
+        let e = assemble_unchecked(25, [sf(0), sf(1), sf(2)], polarity, 2363);
         assert_eq!(e.af1_s_per_s, -3.0 * sf1::AF1.scale);
         assert_eq!(e.af2_s_per_s2, 0.0);
         assert_eq!(e.af0_s, f64::from((1 << 21) - 1) * sf1::AF0.scale);
@@ -1658,21 +1706,26 @@ mod tests {
         let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
         let sc = GPS_PI;
         for _ in 0..2000 {
-            let toe_s = rng.uniform(0.0, WEEK_S);
+            // inside the ICD's effective ranges (the decoder rejects the rest)
+            let toe_s = rng.uniform(0.0, MAX_TOE_TOC_S - 8.0);
+            let mut toc_s = toe_s + rng.uniform(-7200.0, 7200.0);
+            if toc_s.rem_euclid(WEEK_S) > MAX_TOE_TOC_S - 8.0 {
+                toc_s -= 32.0;
+            }
             let iode = rng.below(256) as u16;
             let eph = GpsEphemeris {
                 prn: 1 + rng.below(32) as u8,
                 week: 1 + rng.below(4000) as u32,
                 toe_s,
-                toc_s: toe_s + rng.uniform(-7200.0, 7200.0),
+                toc_s,
                 af0_s: rng.in_field(&sf1::AF0, 1.0),
                 af1_s_per_s: rng.in_field(&sf1::AF1, 1.0),
                 af2_s_per_s2: rng.in_field(&sf1::AF2, 1.0),
                 tgd_s: rng.in_field(&sf1::TGD, 1.0),
                 iode,
                 iodc: iode + 256 * rng.below(4) as u16,
-                sqrt_a_sqrtm: rng.in_field(&sf2::SQRT_A, 1.0),
-                e: rng.in_field(&sf2::E, 1.0),
+                sqrt_a_sqrtm: rng.uniform(2530.0, 8192.0 - sf2::SQRT_A.scale),
+                e: rng.uniform(0.0, 0.03),
                 m0_rad: rng.uniform(-2.0 * sc, 2.0 * sc),
                 delta_n_radps: rng.in_field(&sf2::DELTA_N, sc),
                 omega0_rad: rng.uniform(-2.0 * sc, 2.0 * sc),

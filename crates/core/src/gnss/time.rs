@@ -16,6 +16,10 @@ pub struct GpsTime {
     pub tow_s: f64,
 }
 
+/// The last week [`GpsTime::checked`] accepts (some 40 000 years after 1980): far
+/// beyond any real date, and small enough that week arithmetic never overflows.
+pub const MAX_WEEK: u32 = 1 << 21;
+
 /// Days from 1970-01-01 to the GPS epoch 1980-01-06.
 const GPS_EPOCH_UNIX_DAYS: i64 = 3657;
 
@@ -42,30 +46,76 @@ impl GpsTime {
         .normalized()
     }
 
-    fn normalized(mut self) -> Self {
-        while self.tow_s >= WEEK_S {
-            self.tow_s -= WEEK_S;
-            self.week += 1;
+    /// A GPS time from a week and a time of week that may lie outside [0, 604800), or
+    /// `None` when `tow_s` is not finite or the instant falls outside weeks 0..=[`MAX_WEEK`]
+    /// (before the GPS epoch, or some 40 000 years after it): for values read from files.
+    pub fn checked(week: u32, tow_s: f64) -> Option<GpsTime> {
+        let t = GpsTime { week, tow_s }.normalized();
+        (t.tow_s.is_finite() && (0.0..WEEK_S).contains(&t.tow_s) && t.week <= MAX_WEEK).then_some(t)
+    }
+
+    /// `tow_s` folded into [0, 604800) by whole weeks, in one division (never a loop).
+    /// Results are exactly those of stepping one week at a time: `tow_s - k * WEEK_S` is
+    /// exact for |tow_s| < 2^53 s (WEEK_S is an integer), so the one rounding is the last.
+    ///
+    /// Outside the domain the week saturates and nothing panics: a NaN `tow_s` is kept
+    /// as it is; a time before the GPS epoch stays at week 0 with a negative `tow_s` (as
+    /// before); a time past week `u32::MAX` (an infinite or absurd `tow_s`) stays at week
+    /// `u32::MAX` with the rest of the seconds in `tow_s`. Values read from files go
+    /// through [`GpsTime::checked`] or their own range checks first.
+    fn normalized(self) -> Self {
+        let GpsTime { week, tow_s } = self;
+        if (0.0..WEEK_S).contains(&tow_s) || tow_s.is_nan() {
+            return self;
         }
-        while self.tow_s < 0.0 && self.week > 0 {
-            self.tow_s += WEEK_S;
-            self.week -= 1;
+        // whole weeks to move, corrected for the rounding of the division
+        let mut k = (tow_s / WEEK_S).floor();
+        let min_k = -f64::from(week);
+        let max_k = f64::from(u32::MAX - week);
+        if k > max_k {
+            return GpsTime {
+                week: u32::MAX,
+                tow_s: tow_s - max_k * WEEK_S,
+            };
         }
-        self
+        if k < min_k {
+            // before the GPS epoch: week 0, tow negative
+            return GpsTime {
+                week: 0,
+                tow_s: tow_s + f64::from(week) * WEEK_S,
+            };
+        }
+        let mut rest = tow_s - k * WEEK_S;
+        if rest < 0.0 && k > min_k {
+            k -= 1.0;
+            rest = tow_s - k * WEEK_S;
+        }
+        if rest >= WEEK_S && k < max_k {
+            // the division rounded down, or a tiny negative tow_s rounded up to a week
+            k += 1.0;
+            rest = (tow_s - k * WEEK_S).max(0.0);
+        }
+        GpsTime {
+            // |k| <= u32::MAX: exact, in range by the checks above
+            week: (f64::from(week) + k) as u32,
+            tow_s: rest,
+        }
     }
 
     /// GPS time from a calendar date/time expressed in GPST.
+    /// Lenient as RINEX writers need (hour 24, minute 60, seconds past 59); the seconds
+    /// must be finite and within a day, the result in weeks 0..=[`MAX_WEEK`].
     pub fn from_calendar(y: i32, mo: u32, d: u32, h: u32, mi: u32, s: f64) -> Option<GpsTime> {
-        if !(1..=12).contains(&mo) || !(1..=31).contains(&d) || h > 24 || mi > 60 {
+        if !(1..=12).contains(&mo) || !(1..=31).contains(&d) || h > 24 || mi > 60 || !(0.0..86_400.0).contains(&s) {
             return None;
         }
         let days = days_from_civil(y, mo, d) - GPS_EPOCH_UNIX_DAYS;
-        if days < 0 {
+        if days < 0 || days / 7 > i64::from(MAX_WEEK) {
             return None;
         }
         let week = (days / 7) as u32;
         let tow = (days % 7) as f64 * 86_400.0 + h as f64 * 3600.0 + mi as f64 * 60.0 + s;
-        Some(GpsTime::new(week, tow))
+        GpsTime::checked(week, tow)
     }
 
     /// Calendar date/time of this instant shifted by `offset_s` (e.g. -leap seconds for UTC).
@@ -181,7 +231,9 @@ pub fn wrap_week(dt_s: f64) -> f64 {
     }
 }
 
-/// "YYYY-MM-DDTHH:MM:SS" (GPST) -> GPS time.
+/// "YYYY-MM-DDTHH:MM:SS" (GPST) -> GPS time. Strict, unlike [`GpsTime::from_calendar`]:
+/// a real date of years 1980-9999, hours 0-23, minutes 0-59, seconds in [0, 60) (GPST
+/// has no leap seconds), and not before the GPS epoch.
 pub fn parse_gpst(s: &str) -> Option<GpsTime> {
     let (date, time) = s.trim_end_matches('Z').split_once('T')?;
     let d: Vec<&str> = date.split('-').collect();
@@ -189,14 +241,19 @@ pub fn parse_gpst(s: &str) -> Option<GpsTime> {
     if d.len() != 3 || t.len() != 3 {
         return None;
     }
-    GpsTime::from_calendar(
-        d[0].parse().ok()?,
-        d[1].parse().ok()?,
-        d[2].parse().ok()?,
-        t[0].parse().ok()?,
-        t[1].parse().ok()?,
-        t[2].parse().ok()?,
-    )
+    let (y, mo, day): (i32, u32, u32) = (d[0].parse().ok()?, d[1].parse().ok()?, d[2].parse().ok()?);
+    let (h, mi, sec): (u32, u32, f64) = (t[0].parse().ok()?, t[1].parse().ok()?, t[2].parse().ok()?);
+    let real_date = (1980..=9999).contains(&y) && (1..=12).contains(&mo) && day >= 1 && day <= days_in_month(y, mo);
+    if !real_date || h > 23 || mi > 59 || !(0.0..60.0).contains(&sec) {
+        return None;
+    }
+    GpsTime::from_calendar(y, mo, day, h, mi, sec)
+}
+
+fn days_in_month(y: i32, m: u32) -> u32 {
+    const DAYS: [u32; 12] = [31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31];
+    let leap = (y % 4 == 0 && y % 100 != 0) || y % 400 == 0;
+    DAYS[(m as usize).clamp(1, 12) - 1] + u32::from(leap && m == 2)
 }
 
 /// ISO 8601 UTC with milliseconds of a system time (Unix time has no leap seconds,
@@ -247,6 +304,74 @@ mod tests {
         assert_eq!(resolve_week_10bit(0, 2047), 2048);
         // First rollover era (1999-08-22).
         assert_eq!(resolve_week_10bit(1, 1024), 1025);
+    }
+
+    /// The old normalisation, one week per step: the reference for normal inputs.
+    fn stepped(mut week: u32, mut tow_s: f64) -> (u32, f64) {
+        while tow_s >= WEEK_S {
+            tow_s -= WEEK_S;
+            week += 1;
+        }
+        while tow_s < 0.0 && week > 0 {
+            tow_s += WEEK_S;
+            week -= 1;
+        }
+        (week, tow_s)
+    }
+
+    #[test]
+    fn normalisation_by_division_matches_stepping() {
+        let tows = [
+            0.0, 1e-300, 0.5, 604_799.999_999_9, 604_800.0, 604_800.25, 1_209_599.9, 1_209_600.0, 3.0e7 + 0.125,
+            -1e-3, -0.5, -604_800.0, -604_800.001, -1.3e6, -7.7e6 + 0.3, 518_400.0 + 0.075, -0.075, 1e12 + 0.5,
+        ];
+        for week in [0u32, 1, 2, 13, 2138, 100_000] {
+            for &tow in &tows {
+                let t = GpsTime::new(week, tow);
+                let (w, s) = stepped(week, tow);
+                assert_eq!((t.week, t.tow_s.to_bits()), (w, s.to_bits()), "week {week} tow {tow}");
+            }
+        }
+    }
+
+    #[test]
+    fn absurd_times_saturate_and_never_hang() {
+        let t = GpsTime::new(2138, 1e99);
+        assert_eq!(t.week, u32::MAX);
+        assert!(t.tow_s > 1e98);
+        assert_eq!(GpsTime::new(2138, f64::INFINITY).week, u32::MAX);
+        assert_eq!(GpsTime::new(2138, -1e300).week, 0);
+        assert_eq!(GpsTime::new(2138, f64::NEG_INFINITY).week, 0);
+        assert!(GpsTime::new(2138, f64::NAN).tow_s.is_nan());
+        assert_eq!(GpsTime::new(u32::MAX, 1e6).week, u32::MAX);
+        assert_eq!(GpsTime::new(2138, 1e16).add_s(-1e300).week, 0);
+        // a tiny negative time of week rounds to a whole week: the next week's start
+        let t = GpsTime::new(5, -1e-20);
+        assert_eq!((t.week, t.tow_s), (5, 0.0));
+        assert!(GpsTime::checked(2138, 1e99).is_none());
+        assert!(GpsTime::checked(2138, f64::NAN).is_none());
+        assert!(GpsTime::checked(0, -1.0).is_none());
+        assert!(GpsTime::checked(MAX_WEEK + 1, 0.0).is_none());
+        assert_eq!(GpsTime::checked(2138, 604_801.0), Some(GpsTime::new(2139, 1.0)));
+    }
+
+    #[test]
+    fn calendar_fields_are_checked() {
+        assert!(parse_gpst("2024-03-20T12:00:00").is_some());
+        for bad in [
+            "2024-03-20T24:60:60",
+            "2024-03-20T12:00:inf",
+            "2024-03-20T12:00:nan",
+            "2024-03-20T12:00:-1",
+            "2024-02-30T12:00:00",
+            "2024-03-20T23:59:60",
+            "999999-03-20T12:00:00",
+            "1979-03-20T12:00:00",
+        ] {
+            assert!(parse_gpst(bad).is_none(), "{bad}");
+        }
+        assert!(GpsTime::from_calendar(2024, 3, 20, 0, 0, f64::INFINITY).is_none());
+        assert!(GpsTime::from_calendar(i32::MAX, 3, 20, 0, 0, 0.0).is_none());
     }
 
     #[test]

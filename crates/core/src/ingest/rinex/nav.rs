@@ -45,6 +45,11 @@ pub struct NavSkipCounts {
     pub malformed_records: usize,
     /// Lines outside any record.
     pub skipped_lines: usize,
+    /// GPS records with a time, clock term or orbit element outside its IS-GPS-200 range
+    /// ([`GpsEphemeris::check_ranges`]).
+    pub out_of_range: usize,
+    /// Header Klobuchar or GPS-UTC parameters outside their IS-GPS-200 range (left out).
+    pub header_out_of_range: usize,
 }
 
 /// Read a nav file (plain, gzip).
@@ -110,6 +115,14 @@ fn parse_text(text: Box<dyn BufRead>, name: &str) -> Result<NavData, RinexError>
         .zip(header.beta)
         .map(|(alpha, beta)| KlobucharParams { alpha, beta });
     data.utc = utc_params(&header, &data.ephemerides);
+    if data.iono.is_some_and(|k| !k.in_icd_range()) {
+        data.iono = None;
+        data.skipped.header_out_of_range += 1;
+    }
+    if data.utc.is_some_and(|u| !u.in_icd_range()) {
+        data.utc = None;
+        data.skipped.header_out_of_range += 1;
+    }
     Ok(data)
 }
 
@@ -308,7 +321,13 @@ fn read_records(lines: &mut TextLines, layout: Layout, data: &mut NavData) -> Re
             Err(reason) => malformed(lines, &mut data.skipped, &reason),
             Ok(()) if !(1..=32).contains(&head.prn) => data.skipped.prn_out_of_range += 1,
             Ok(()) => match ephemeris(&head, &values) {
-                Ok(e) => data.ephemerides.push(e),
+                Ok(e) => match e.check_ranges() {
+                    Ok(()) => data.ephemerides.push(e),
+                    Err(why) => {
+                        data.skipped.out_of_range += 1;
+                        tracing::warn!(file = %lines.name, line = lines.line_no(), prn = e.prn, "skipping RINEX nav record: {why}");
+                    }
+                },
                 Err(reason) => malformed(lines, &mut data.skipped, &reason),
             },
         }
@@ -552,6 +571,22 @@ mod tests {
         let e = &d.ephemerides[0];
         assert_eq!((e.week, e.toe_s, e.toc_s), (2139, 0.0, -16.0));
         assert_eq!(e.toc().diff_s(&e.toe()), -16.0);
+    }
+
+    #[test]
+    fn values_outside_their_icd_range_skip_the_record() {
+        for (from, to, field) in [
+            ("4.392000000000D+05-2.0489", "1.000000000000D+99-2.0489", "toe"),
+            (" 7.874774746600D-04-5.91", "-1.00000000000D+300-5.91", "af0"),
+            ("1.022444642150D-02", "3.022444642150D-01", "e"),
+            ("5.153693731310D+03", "0.000000000000D+00", "sqrt(A)"),
+        ] {
+            assert!(V2.contains(from), "{from}");
+            let d = parse(&V2.replace(from, to)).unwrap();
+            assert_eq!((d.ephemerides.len(), d.skipped.out_of_range), (0, 1), "{field}");
+        }
+        let d = parse(&V2.replace("-2.793967723850D-09", "-2.793967723850D+09")).unwrap();
+        assert_eq!((d.utc, d.skipped.header_out_of_range), (None, 1));
     }
 
     #[test]
