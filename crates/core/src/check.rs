@@ -17,3 +17,46 @@ pub fn check_value<E>(
         Err(invalid(key, value, why))
     }
 }
+
+/// The cap on a text file a person writes (a config, an oscillator preset, a scenario):
+/// 1 MiB, a thousand times the largest shipped one.
+pub const MAX_TEXT_FILE_BYTES: u64 = 1 << 20;
+
+/// Read a UTF-8 text file of at most `max_bytes`, reading no more than one byte past the
+/// cap: a device such as /dev/zero or a huge file fails at once (`InvalidData`, "larger
+/// than the N-byte limit") instead of filling the memory.
+pub fn read_text_capped(path: &std::path::Path, max_bytes: u64) -> std::io::Result<String> {
+    use std::io::Read;
+    let file = std::fs::File::open(path)?;
+    let mut bytes = Vec::new();
+    file.take(max_bytes.saturating_add(1)).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max_bytes {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("larger than the {max_bytes}-byte limit for this file"),
+        ));
+    }
+    String::from_utf8(bytes).map_err(|_| std::io::Error::new(std::io::ErrorKind::InvalidData, "not UTF-8 text"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn capped_reads_stop_at_the_cap() {
+        let dir = std::env::temp_dir().join(format!("coastnav-check-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let small = dir.join("small.toml");
+        std::fs::write(&small, "a = 1\n").unwrap();
+        assert_eq!(read_text_capped(&small, 6).unwrap(), "a = 1\n");
+        let e = read_text_capped(&small, 5).unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::InvalidData);
+        assert!(e.to_string().contains("larger than the 5-byte limit"), "{e}");
+        if std::path::Path::new("/dev/zero").exists() {
+            let e = read_text_capped(std::path::Path::new("/dev/zero"), MAX_TEXT_FILE_BYTES).unwrap_err();
+            assert!(e.to_string().contains("larger than the 1048576-byte limit"), "{e}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -98,6 +98,83 @@ struct Track {
     gm_started: bool,
 }
 
+/// The largest session `simulate` makes, bytes of UBX plus truth JSON.
+pub const MAX_OUTPUT_BYTES: f64 = 2e9;
+/// The most memory `simulate` and `coastnav sim` may need, bytes.
+pub const MAX_MEMORY_BYTES: f64 = 6e9;
+/// The flicker FM generator is O(N^2 / 2) multiply-adds ([`ClockSim`]): a million
+/// samples are about 5e11 (minutes); more would take hours.
+pub const MAX_FLICKER_SAMPLES: usize = 1_000_000;
+
+/// What a scenario will cost, estimated from above before anything is generated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SizeEstimate {
+    pub epochs: usize,
+    /// UBX stream plus truth JSON, bytes.
+    pub output_bytes: f64,
+    pub memory_bytes: f64,
+}
+
+/// Upper bounds: every epoch with all 32 satellites, SFRBX for every subframe between
+/// the first epoch and the last true time (the receiver clock may be up to
+/// [`crate::scenario::MAX_CLOCK_OFFSET_S`] behind), the UBX buffer grown by doubling and
+/// copied once when written.
+pub fn estimate_size(s: &Scenario) -> SizeEstimate {
+    let epochs = s.epochs();
+    let n = epochs as f64;
+    let o = &s.oscillator;
+    let clock_s = o.initial_bias_s.abs()
+        + o.initial_drift_s_per_s.abs() * s.duration_s
+        + o.jumps.iter().map(|j| f64::from(j.ms).abs() * 1e-3).sum::<f64>()
+        + o.frequency_steps.iter().map(|f| f.step_s_per_s.abs()).sum::<f64>() * s.duration_s;
+    let subframes = ((s.duration_s + clock_s + 30.0) / SUBFRAME_S).ceil() + 1.0;
+    // RXM-RAWX: 8 framing + 16 + 32 per measurement; RXM-SFRBX: 8 framing + 8 + 40
+    let ubx = n * (24.0 + 32.0 * MAX_SV as f64) + subframes * MAX_SV as f64 * 56.0;
+    // a truth epoch: tow, bias, drift, position and the PRN list, as JSON
+    let truth_json = n * (120.0 + 3.0 * MAX_SV as f64);
+    let per_epoch = std::mem::size_of::<EpochRecord>()
+        + std::mem::size_of::<TruthEpoch>()
+        + MAX_SV
+        // ClockSim bias and drift, flicker and mean frequency, resets
+        + 4 * std::mem::size_of::<f64>()
+        + 1;
+    SizeEstimate {
+        epochs,
+        output_bytes: ubx + truth_json,
+        memory_bytes: 3.0 * ubx + 2.0 * truth_json + n * per_epoch as f64,
+    }
+}
+
+/// Refuse a scenario whose session would be too large to make (see [`estimate_size`]).
+pub fn check_size(s: &Scenario) -> Result<(), ScenarioError> {
+    let e = estimate_size(s);
+    let gb = |b: f64| b / 1e9;
+    let why = if e.output_bytes > MAX_OUTPUT_BYTES {
+        Some(format!("about {:.1} GB of output (limit {:.0} GB)", gb(e.output_bytes), gb(MAX_OUTPUT_BYTES)))
+    } else if e.memory_bytes > MAX_MEMORY_BYTES {
+        Some(format!("about {:.1} GB of memory (limit {:.0} GB)", gb(e.memory_bytes), gb(MAX_MEMORY_BYTES)))
+    } else {
+        None
+    };
+    if let Some(why) = why {
+        return Err(ScenarioError::Invalid {
+            key: "duration_s",
+            why: format!("{} s at {} Hz ({} epochs) would need {why}", s.duration_s, s.rate_hz, e.epochs),
+        });
+    }
+    let flicker = s.oscillator.h_minus_1.is_some_and(|h| h > 0.0) || s.oscillator.preset.is_some();
+    if flicker && e.epochs > MAX_FLICKER_SAMPLES {
+        return Err(ScenarioError::Invalid {
+            key: "duration_s",
+            why: format!(
+                "{} s at {} Hz is {} epochs: the flicker noise generator (O(N^2)) takes at most {MAX_FLICKER_SAMPLES}",
+                s.duration_s, s.rate_hz, e.epochs
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// The whole simulation.
 pub fn simulate(s: &Scenario, base_dir: &Path) -> Result<SimOutput, SimError> {
     s.validate()?;

@@ -112,7 +112,7 @@ impl Oscillator {
 
     /// A user's oscillator file (same keys as the presets).
     pub fn load(path: &Path) -> Result<Oscillator, OscillatorError> {
-        let text = std::fs::read_to_string(path).map_err(|source| OscillatorError::Read {
+        let text = crate::check::read_text_capped(path, crate::check::MAX_TEXT_FILE_BYTES).map_err(|source| OscillatorError::Read {
             path: path.to_path_buf(),
             source,
         })?;
