@@ -14,6 +14,17 @@ use coastnav_core::ingest::ubx::{UbxCounts, UbxDecoder};
 use coastnav_core::obs::IngestEvent;
 use coastnav_core::session::{Session, Solution};
 
+/// How the engine's input ended.
+#[derive(Debug, Clone)]
+pub struct EngineEnd {
+    pub counts: UbxCounts,
+    /// The source sent `End` (a replay reached the end of its file); otherwise the
+    /// source went away without it (stopped, or its task failed).
+    pub source_ended: bool,
+    /// The last `Down` reason, if any.
+    pub last_down: Option<String>,
+}
+
 /// Start the engine. It returns the decoder's counts once the source has sent
 /// `End` or gone, after publishing the last epoch.
 pub fn spawn(
@@ -21,7 +32,7 @@ pub fn spawn(
     rx: mpsc::Receiver<SourceEvent>,
     publisher: Arc<Publisher>,
     recorder: Option<SharedRecorder>,
-) -> std::io::Result<JoinHandle<UbxCounts>> {
+) -> std::io::Result<JoinHandle<EngineEnd>> {
     std::thread::Builder::new()
         .name("coastnav-engine".into())
         .spawn(move || run(session, rx, &publisher, recorder.as_ref()))
@@ -32,11 +43,12 @@ fn run(
     mut rx: mpsc::Receiver<SourceEvent>,
     publisher: &Publisher,
     recorder: Option<&SharedRecorder>,
-) -> UbxCounts {
+) -> EngineEnd {
     let mut decoder = UbxDecoder::new();
     let mut events = Vec::new();
     // at most two solutions per event: room for them once, not per epoch
     let mut solutions = Vec::with_capacity(2);
+    let (mut source_ended, mut last_down) = (false, None);
     while let Some(ev) = rx.blocking_recv() {
         match ev {
             SourceEvent::Bytes(bytes) => {
@@ -52,8 +64,14 @@ fn run(
                 publisher.source_up();
             }
             // the session keeps its state: a live source comes back by itself
-            SourceEvent::Down(why) => tracing::warn!("source down: {why}"),
-            SourceEvent::End => break,
+            SourceEvent::Down(why) => {
+                tracing::warn!("source down: {why}");
+                last_down = Some(why);
+            }
+            SourceEvent::End => {
+                source_ended = true;
+                break;
+            }
         }
     }
     decoder.finish(&mut events);
@@ -62,7 +80,11 @@ fn run(
         publisher.publish(sol);
     }
     tracing::info!("end of input: {} epochs, {} fixes", session.epochs, session.fixes);
-    *decoder.counts()
+    EngineEnd {
+        counts: *decoder.counts(),
+        source_ended,
+        last_down,
+    }
 }
 
 /// Each solution is published as soon as the event that completes it is read.

@@ -64,6 +64,9 @@ pub enum DaemonError {
     Oscillator(#[from] OscillatorError),
     #[error("{what}: {source}")]
     Io { what: &'static str, source: std::io::Error },
+    /// The replay or the engine stopped before the end of the input.
+    #[error("{0}")]
+    Failed(String),
 }
 
 /// Everything `coastnav run` decided from its config and flags.
@@ -187,6 +190,7 @@ impl Daemon {
             () = stats.wait_for_clients(opts.wait_clients) => false,
             () = signals.stop() => true,
         };
+        let mut failure: Option<String> = None;
         if !stopped_early {
             let stop = Arc::new(AtomicBool::new(false));
             let (live_stop_tx, live_stop) = tokio_watch::channel(false);
@@ -201,10 +205,23 @@ impl Daemon {
                 tokio::select! {
                     r = &mut engine_done, if !finished => {
                         finished = true;
-                        if r.is_err() || matches!(r, Ok(Err(_))) {
-                            tracing::error!("the engine thread failed");
+                        let replay = matches!(opts.source, SourceSpec::Replay { .. });
+                        if let Ok(Ok(end)) = &r {
+                            tracing::debug!(counts = ?end.counts, "engine done");
                         }
-                        if opts.exit_at_end {
+                        match r {
+                            Ok(Ok(end)) if end.source_ended || !replay => {}
+                            Ok(Ok(end)) => {
+                                failure = Some(end.last_down.unwrap_or_else(|| {
+                                    "the replay stopped before the end of its file".into()
+                                }));
+                            }
+                            _ => failure = Some("the engine thread failed".into()),
+                        }
+                        if let Some(why) = &failure {
+                            tracing::error!("{why}");
+                        }
+                        if opts.exit_at_end || failure.is_some() {
                             break;
                         }
                         tracing::info!("end of input: serving the last epoch until SIGINT/SIGTERM");
@@ -228,7 +245,10 @@ impl Daemon {
         }
         let _ = shutdown_tx.send(true);
         while servers.join_next().await.is_some() {}
-        Ok(stats.snapshot())
+        match failure {
+            Some(why) => Err(DaemonError::Failed(why)),
+            None => Ok(stats.snapshot()),
+        }
     }
 }
 

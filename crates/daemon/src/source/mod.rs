@@ -153,6 +153,12 @@ pub(crate) fn parse_query(q: &str) -> Result<Vec<(String, String)>, String> {
         .collect()
 }
 
+/// The slowest and fastest replay factors: a thousand times slower than real time
+/// (a 1 s epoch gap is a 17 min wait) to a million times faster (a day in 0.09 s;
+/// beyond that, `max`).
+pub const MIN_PACE_FACTOR: f64 = 1e-3;
+pub const MAX_PACE_FACTOR: f64 = 1e6;
+
 fn parse_pace(v: &str) -> Result<Pace, String> {
     match v {
         "realtime" => Ok(Pace::Realtime),
@@ -160,9 +166,11 @@ fn parse_pace(v: &str) -> Result<Pace, String> {
         _ => v
             .strip_prefix('x')
             .and_then(|f| f.parse::<f64>().ok())
-            .filter(|f| f.is_finite() && *f > 0.0)
+            .filter(|f| (MIN_PACE_FACTOR..=MAX_PACE_FACTOR).contains(f))
             .map(Pace::Factor)
-            .ok_or_else(|| format!("pace must be realtime, max or xN (N > 0), not {v:?}")),
+            .ok_or_else(|| {
+                format!("pace must be realtime, max or xN with N within {MIN_PACE_FACTOR}..{MAX_PACE_FACTOR}, not {v:?}")
+            }),
     }
 }
 
@@ -244,6 +252,11 @@ mod tests {
             "tcp:localhost",
             "tcp:localhost:99999",
             "replay:f.ubx?pace=x0",
+            "replay:f.ubx?pace=x1e-300",
+            "replay:f.ubx?pace=x1e-14",
+            "replay:f.ubx?pace=x1e7",
+            "replay:f.ubx?pace=xnan",
+            "replay:f.ubx?pace=xinf",
             "replay:f.ubx?pace=slow",
             "replay:f.ubx?pace",
         ] {

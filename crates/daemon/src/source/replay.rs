@@ -27,6 +27,9 @@ const CHUNK: usize = 64 * 1024;
 /// The longest payload taken as a frame: RXM-RAWX with 255 measurements is 8176
 /// bytes. A longer "frame" is passed on as plain bytes (it is never a RAWX).
 const MAX_PAYLOAD: usize = 8192;
+/// The longest wait for one epoch, s: half a week (the most `wrap_week` gives) at the
+/// slowest pace factor. A longer one starts the clock again.
+const MAX_WAIT_S: f64 = 302_400.0 / crate::source::MIN_PACE_FACTOR;
 /// How often a sleeping replay looks at the stop flag.
 const STOP_POLL: Duration = Duration::from_millis(50);
 
@@ -115,12 +118,15 @@ impl Pacer {
             return None;
         };
         let ahead_s = wrap_week(tow_s - tow0) / speed;
-        if !ahead_s.is_finite() || ahead_s < 0.0 {
-            // time went back (a receiver restart in the recording): start again from here
+        // any f64 (a NaN tow, a factor that makes a gap of 1e300 s): never a panic
+        let due = Duration::try_from_secs_f64(ahead_s).ok().and_then(|d| t0.checked_add(d));
+        let Some(due) = due.filter(|_| ahead_s <= MAX_WAIT_S) else {
+            // time went back (a receiver restart in the recording) or jumped beyond any
+            // wait: start again from here
             self.anchor = Some((tow_s, now));
             return None;
-        }
-        Some(t0 + Duration::from_secs_f64(ahead_s)).filter(|due| *due > now)
+        };
+        Some(due).filter(|due| *due > now)
     }
 }
 
@@ -152,8 +158,24 @@ pub fn spawn(
                 stop,
                 pending: Vec::with_capacity(CHUNK),
             };
-            if replay.run(&path, reader, pace).is_some() {
-                let _ = replay.tx.blocking_send(SourceEvent::End);
+            // a panic is reported as the source going down, never as the end of the file
+            let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| replay.run(&path, reader, pace)));
+            match run {
+                Ok(Some(())) => {
+                    let _ = replay.tx.blocking_send(SourceEvent::End);
+                }
+                Ok(None) => {}
+                Err(panic) => {
+                    let why = panic
+                        .downcast_ref::<&str>()
+                        .map(|s| s.to_string())
+                        .or_else(|| panic.downcast_ref::<String>().cloned())
+                        .unwrap_or_default();
+                    let _ = replay.tx.blocking_send(SourceEvent::Down(format!(
+                        "the replay of {} failed: {why}",
+                        path.display()
+                    )));
+                }
             }
         })
 }
@@ -283,6 +305,18 @@ mod tests {
         let mut p = Pacer::new(Pace::Realtime);
         p.due(604_799.0, t0);
         assert_eq!(p.due(0.0, t0), Some(t0 + Duration::from_secs(1)), "week rollover");
+        // no f64 panics: tiny factors, NaN and huge times of week restart the clock
+        for (factor, tows) in [
+            (1e-300, [100.0, 101.0]),
+            (1.0, [100.0, f64::NAN]),
+            (1.0, [f64::NAN, 100.0]),
+            (1.0, [100.0, 1e300]),
+            (f64::MIN_POSITIVE, [0.0, 302_400.0]),
+        ] {
+            let mut p = Pacer::new(Pace::Factor(factor));
+            assert_eq!(p.due(tows[0], t0), None);
+            assert_eq!(p.due(tows[1], t0), None, "{factor} {tows:?}");
+        }
         let mut p = Pacer::new(Pace::Max);
         assert_eq!(p.due(1.0, t0), None);
         assert_eq!(p.due(2.0, t0), None);
