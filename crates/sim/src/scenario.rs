@@ -270,7 +270,7 @@ impl Scenario {
         let check = |key: &'static str, value: f64, ok: bool, why: &str| -> Result<(), ScenarioError> {
             coastnav_core::check::check_value(key, value, ok, "", |key, value, _| ScenarioError::Invalid {
                 key,
-                why: format!("{value} {why}"),
+                why: format!("{} {why}", num(value)),
             })
         };
         self.start_time()?;
@@ -358,14 +358,14 @@ impl Scenario {
         if !(b.is_finite() && b.abs() <= MAX_CLOCK_OFFSET_S) {
             return bad(
                 "oscillator.initial_bias_s",
-                format!("{b} s must be finite and within +-{MAX_CLOCK_OFFSET_S} s (a day)"),
+                format!("{} s must be finite and within +-{MAX_CLOCK_OFFSET_S} s (a day)", num(b)),
             );
         }
         let d = o.initial_drift_s_per_s;
         if !(d.is_finite() && d.abs() <= MAX_DRIFT) {
             return bad(
                 "oscillator.initial_drift_s_per_s",
-                format!("{d} must be finite and within +-{MAX_DRIFT} (1000 ppm)"),
+                format!("{} must be finite and within +-{MAX_DRIFT} (1000 ppm)", num(d)),
             );
         }
         if o.jumps.len() > MAX_STEPS || o.frequency_steps.len() > MAX_STEPS {
@@ -475,6 +475,15 @@ const MAX_STEPS: usize = 1000;
 const MAX_SIGMA_M: f64 = 1e4;
 const MAX_FAULT_M: f64 = 1e6;
 const MAX_FAULT_RATE_MPS: f64 = 1e3;
+
+/// A number as a person reads it: 604800, 0.5, but 1e44 and 5e-324.
+fn num(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-3..1e6).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
 
 fn positive(x: f64) -> bool {
     x.is_finite() && x > 0.0
