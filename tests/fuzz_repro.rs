@@ -120,13 +120,31 @@ fn scenarios_with_absurd_numbers_fail_at_load_naming_the_key() {
     let dir = tempfile::tempdir().unwrap();
     for (file, needles) in [
         ("scenario_start_inf.toml", &["scenario start:", "12:00:inf"][..]),
-        ("scenario_bias_1e44.toml", &["scenario oscillator.initial_bias_s:", "1e44"]),
-        ("scenario_bias_1e44_fuzzer.toml", &["scenario oscillator.initial_bias_s:"]),
-        ("scenario_bias_nan.toml", &["scenario oscillator.initial_bias_s:", "NaN"]),
+        (
+            "scenario_bias_1e44.toml",
+            &["scenario oscillator.initial_bias_s:", "1e44"],
+        ),
+        (
+            "scenario_bias_1e44_fuzzer.toml",
+            &["scenario oscillator.initial_bias_s:"],
+        ),
+        (
+            "scenario_bias_nan.toml",
+            &["scenario oscillator.initial_bias_s:", "NaN"],
+        ),
         ("scenario_rate_denormal.toml", &["scenario rate_hz:", "5e-324"]),
-        ("scenario_bias_m1e7.toml", &["scenario oscillator.initial_bias_s:", "-1e7"]),
-        ("scenario_jump_min40.toml", &["scenario oscillator.jumps:", "-2147483648"]),
-        ("scenario_week_20hz.toml", &["scenario duration_s:", "12096000 epochs", "GB of output (limit 2 GB)"]),
+        (
+            "scenario_bias_m1e7.toml",
+            &["scenario oscillator.initial_bias_s:", "-1e7"],
+        ),
+        (
+            "scenario_jump_min40.toml",
+            &["scenario oscillator.jumps:", "-2147483648"],
+        ),
+        (
+            "scenario_week_20hz.toml",
+            &["scenario duration_s:", "12096000 epochs", "GB of output (limit 2 GB)"],
+        ),
     ] {
         let o = sim(&repro(file), dir.path());
         assert_fails_naming(&o, needles);

@@ -150,16 +150,27 @@ pub fn check_size(s: &Scenario) -> Result<(), ScenarioError> {
     let e = estimate_size(s);
     let gb = |b: f64| b / 1e9;
     let why = if e.output_bytes > MAX_OUTPUT_BYTES {
-        Some(format!("about {:.1} GB of output (limit {:.0} GB)", gb(e.output_bytes), gb(MAX_OUTPUT_BYTES)))
+        Some(format!(
+            "about {:.1} GB of output (limit {:.0} GB)",
+            gb(e.output_bytes),
+            gb(MAX_OUTPUT_BYTES)
+        ))
     } else if e.memory_bytes > MAX_MEMORY_BYTES {
-        Some(format!("about {:.1} GB of memory (limit {:.0} GB)", gb(e.memory_bytes), gb(MAX_MEMORY_BYTES)))
+        Some(format!(
+            "about {:.1} GB of memory (limit {:.0} GB)",
+            gb(e.memory_bytes),
+            gb(MAX_MEMORY_BYTES)
+        ))
     } else {
         None
     };
     if let Some(why) = why {
         return Err(ScenarioError::Invalid {
             key: "duration_s",
-            why: format!("{} s at {} Hz ({} epochs) would need {why}", s.duration_s, s.rate_hz, e.epochs),
+            why: format!(
+                "{} s at {} Hz ({} epochs) would need {why}",
+                s.duration_s, s.rate_hz, e.epochs
+            ),
         });
     }
     let flicker = s.oscillator.h_minus_1.is_some_and(|h| h > 0.0) || s.oscillator.preset.is_some();

@@ -275,16 +275,41 @@ impl Scenario {
         };
         self.start_time()?;
         let d = self.duration_s;
-        check("duration_s", d, d > 0.0 && d <= MAX_DURATION_S, "must be within 0..7 days (604800 s)")?;
+        check(
+            "duration_s",
+            d,
+            d > 0.0 && d <= MAX_DURATION_S,
+            "must be within 0..7 days (604800 s)",
+        )?;
         let r = self.rate_hz;
-        check("rate_hz", r, (MIN_RATE_HZ..=MAX_RATE_HZ).contains(&r), "must be within 0.001..20 Hz")?;
+        check(
+            "rate_hz",
+            r,
+            (MIN_RATE_HZ..=MAX_RATE_HZ).contains(&r),
+            "must be within 0.001..20 Hz",
+        )?;
         if self.epochs() == 0 {
             return bad("duration_s", format!("{d} s at {r} Hz is no epoch"));
         }
         let rx = &self.receiver;
-        check("receiver.lat_deg", rx.lat_deg, rx.lat_deg.abs() <= 90.0, "must be within -90..90")?;
-        check("receiver.lon_deg", rx.lon_deg, rx.lon_deg.abs() <= 180.0, "must be within -180..180")?;
-        check("receiver.height_m", rx.height_m, rx.height_m.abs() < 1e5, "must be within +-100 km")?;
+        check(
+            "receiver.lat_deg",
+            rx.lat_deg,
+            rx.lat_deg.abs() <= 90.0,
+            "must be within -90..90",
+        )?;
+        check(
+            "receiver.lon_deg",
+            rx.lon_deg,
+            rx.lon_deg.abs() <= 180.0,
+            "must be within -180..180",
+        )?;
+        check(
+            "receiver.height_m",
+            rx.height_m,
+            rx.height_m.abs() < 1e5,
+            "must be within +-100 km",
+        )?;
         for w in &rx.waypoints {
             let ok = w[0].abs() <= 90.0 && w[1].abs() <= 180.0 && w[2].abs() < 1e5;
             if !(ok && w.iter().all(|x| x.is_finite())) {
@@ -292,7 +317,12 @@ impl Scenario {
             }
         }
         let v = rx.speed_mps;
-        check("receiver.speed_mps", v, (0.0..=MAX_SPEED_MPS).contains(&v), "must be within 0..3000 m/s")?;
+        check(
+            "receiver.speed_mps",
+            v,
+            (0.0..=MAX_SPEED_MPS).contains(&v),
+            "must be within 0..3000 m/s",
+        )?;
         if !rx.waypoints.is_empty() && v <= 0.0 {
             return bad("receiver.speed_mps", "waypoints need a positive speed".into());
         }
@@ -322,9 +352,19 @@ impl Scenario {
             if let Some(e) = f.end_s {
                 check("faults.end_s", e, e > f.start_s, "must be after start_s")?;
             }
-            check("faults.size_m", f.size_m, f.size_m.abs() <= MAX_FAULT_M, "must be within +-1000 km")?;
+            check(
+                "faults.size_m",
+                f.size_m,
+                f.size_m.abs() <= MAX_FAULT_M,
+                "must be within +-1000 km",
+            )?;
             let rate = f.rate_mps;
-            check("faults.rate_mps", rate, rate.abs() <= MAX_FAULT_RATE_MPS, "must be within +-1000 m/s")?;
+            check(
+                "faults.rate_mps",
+                rate,
+                rate.abs() <= MAX_FAULT_RATE_MPS,
+                "must be within +-1000 m/s",
+            )?;
             if f.kind == FaultKind::Ramp && rate <= 0.0 {
                 return bad("faults.rate_mps", format!("{rate}: a ramp needs a positive rate"));
             }
@@ -358,7 +398,10 @@ impl Scenario {
         if !(b.is_finite() && b.abs() <= MAX_CLOCK_OFFSET_S) {
             return bad(
                 "oscillator.initial_bias_s",
-                format!("{} s must be finite and within +-{MAX_CLOCK_OFFSET_S} s (a day)", num(b)),
+                format!(
+                    "{} s must be finite and within +-{MAX_CLOCK_OFFSET_S} s (a day)",
+                    num(b)
+                ),
             );
         }
         let d = o.initial_drift_s_per_s;
@@ -369,7 +412,10 @@ impl Scenario {
             );
         }
         if o.jumps.len() > MAX_STEPS || o.frequency_steps.len() > MAX_STEPS {
-            return bad("oscillator.jumps", format!("at most {MAX_STEPS} jumps and frequency steps"));
+            return bad(
+                "oscillator.jumps",
+                format!("at most {MAX_STEPS} jumps and frequency steps"),
+            );
         }
         let mut jumps_s = 0.0;
         for j in &o.jumps {
@@ -404,7 +450,11 @@ impl Scenario {
         ];
         let total: f64 = parts.iter().map(|p| p.1).sum();
         if total > MAX_CLOCK_OFFSET_S {
-            let (key, part) = parts.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1)).expect("four parts");
+            let (key, part) = parts
+                .iter()
+                .copied()
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .expect("four parts");
             return bad(
                 key,
                 format!(
@@ -525,11 +575,20 @@ preset = "csac"
         assert_eq!(key_of("", "initial_bias_s = nan"), Err("oscillator.initial_bias_s"));
         assert_eq!(key_of("", "initial_bias_s = 1e44"), Err("oscillator.initial_bias_s"));
         assert_eq!(key_of("", "initial_bias_s = -1e7"), Err("oscillator.initial_bias_s"));
-        assert_eq!(key_of("", "initial_drift_s_per_s = inf"), Err("oscillator.initial_drift_s_per_s"));
-        assert_eq!(key_of("", "jumps = [{ at_s = 1.0, ms = -2147483648 }]"), Err("oscillator.jumps"));
-        let many = vec!["{ at_s = 1.0, ms = -80000000 }"; 2].join(", ");
+        assert_eq!(
+            key_of("", "initial_drift_s_per_s = inf"),
+            Err("oscillator.initial_drift_s_per_s")
+        );
+        assert_eq!(
+            key_of("", "jumps = [{ at_s = 1.0, ms = -2147483648 }]"),
+            Err("oscillator.jumps")
+        );
+        let many = ["{ at_s = 1.0, ms = -80000000 }"; 2].join(", ");
         assert_eq!(key_of("", &format!("jumps = [{many}]")), Err("oscillator.jumps"));
-        assert_eq!(key_of("[errors]\nelevation_mask_deg = nan", ""), Err("errors.elevation_mask_deg"));
+        assert_eq!(
+            key_of("[errors]\nelevation_mask_deg = nan", ""),
+            Err("errors.elevation_mask_deg")
+        );
         let ramp = "[[faults]]\nprn = 3\nkind = \"ramp\"\nstart_s = 1.0\nrate_mps = -0.5";
         assert_eq!(key_of(ramp, ""), Err("faults.rate_mps"));
         assert_eq!(key_of("", "").and(Ok(())), Ok(()));
@@ -546,7 +605,10 @@ preset = "csac"
         let week_20hz = BASE.replace("duration_s = 60.0", "duration_s = 604800.0\nrate_hz = 20.0");
         let s: Scenario = toml::from_str(&week_20hz).unwrap();
         let e = s.validate().unwrap_err().to_string();
-        assert!(e.starts_with("scenario duration_s: 604800 s at 20 Hz (12096000 epochs)"), "{e}");
+        assert!(
+            e.starts_with("scenario duration_s: 604800 s at 20 Hz (12096000 epochs)"),
+            "{e}"
+        );
         assert!(e.contains("GB of output (limit 2 GB)"), "{e}");
         let day = BASE.replace("duration_s = 60.0", "duration_s = 86400.0");
         let s: Scenario = toml::from_str(&day).unwrap();

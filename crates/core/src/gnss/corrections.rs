@@ -63,8 +63,18 @@ impl KlobucharParams {
     /// 8-bit signed fields, alpha scales 2^-30, 2^-27, 2^-24, 2^-24, beta 2^11, 2^14, 2^16,
     /// 2^16, so |alpha_n| <= 2^(7+scale)); for coefficients read from files.
     pub fn in_icd_range(&self) -> bool {
-        const ALPHA_MAX: [f64; 4] = [1.0 / (1u64 << 23) as f64, 1.0 / (1u64 << 20) as f64, 1.0 / (1u64 << 17) as f64, 1.0 / (1u64 << 17) as f64];
-        const BETA_MAX: [f64; 4] = [(1u64 << 18) as f64, (1u64 << 21) as f64, (1u64 << 23) as f64, (1u64 << 23) as f64];
+        const ALPHA_MAX: [f64; 4] = [
+            1.0 / (1u64 << 23) as f64,
+            1.0 / (1u64 << 20) as f64,
+            1.0 / (1u64 << 17) as f64,
+            1.0 / (1u64 << 17) as f64,
+        ];
+        const BETA_MAX: [f64; 4] = [
+            (1u64 << 18) as f64,
+            (1u64 << 21) as f64,
+            (1u64 << 23) as f64,
+            (1u64 << 23) as f64,
+        ];
         let ok = |v: &[f64; 4], max: &[f64; 4]| v.iter().zip(max).all(|(x, m)| x.abs() <= m * (1.0 + 1e-9));
         ok(&self.alpha, &ALPHA_MAX) && ok(&self.beta, &BETA_MAX)
     }

@@ -84,12 +84,12 @@ fn ranges(e: &GpsEphemeris) -> [(&'static str, f64, f64, f64); 23] {
         ("toc", e.toc_s, -WEEK_S_F, 2.0 * WEEK_S_F),
         // toe: Table 20-III effective range 0..604784 s
         ("toe", e.toe_s, 0.0, 604_784.0),
-        ("af0", e.af0_s, af0.0, af0.1),             // 22 bits x 2^-31 s
-        ("af1", e.af1_s_per_s, af1.0, af1.1),       // 16 bits x 2^-43 s/s
-        ("af2", e.af2_s_per_s2, af2.0, af2.1),      // 8 bits x 2^-55 s/s^2
-        ("TGD", e.tgd_s, tgd.0, tgd.1),             // 8 bits x 2^-31 s
+        ("af0", e.af0_s, af0.0, af0.1),              // 22 bits x 2^-31 s
+        ("af1", e.af1_s_per_s, af1.0, af1.1),        // 16 bits x 2^-43 s/s
+        ("af2", e.af2_s_per_s2, af2.0, af2.1),       // 8 bits x 2^-55 s/s^2
+        ("TGD", e.tgd_s, tgd.0, tgd.1),              // 8 bits x 2^-31 s
         ("sqrt(A)", e.sqrt_a_sqrtm, 2530.0, 8192.0), // effective range, m^1/2
-        ("e", e.e, 0.0, 0.03),                      // effective range
+        ("e", e.e, 0.0, 0.03),                       // effective range
         ("M0", e.m0_rad, angle.0, angle.1),
         ("Omega0", e.omega0_rad, angle.0, angle.1),
         ("omega", e.omega_rad, angle.0, angle.1),
@@ -497,12 +497,30 @@ mod tests {
         assert_eq!(sample().check_ranges(), Ok(()));
         let mut store = NavStore::new();
         for bad in [
-            GpsEphemeris { toe_s: 1e99, ..sample() },
-            GpsEphemeris { af0_s: -1e300, ..sample() },
-            GpsEphemeris { e: f64::NAN, ..sample() },
-            GpsEphemeris { sqrt_a_sqrtm: 0.0, ..sample() },
-            GpsEphemeris { toc_s: f64::INFINITY, ..sample() },
-            GpsEphemeris { ura_m: f64::NAN, ..sample() },
+            GpsEphemeris {
+                toe_s: 1e99,
+                ..sample()
+            },
+            GpsEphemeris {
+                af0_s: -1e300,
+                ..sample()
+            },
+            GpsEphemeris {
+                e: f64::NAN,
+                ..sample()
+            },
+            GpsEphemeris {
+                sqrt_a_sqrtm: 0.0,
+                ..sample()
+            },
+            GpsEphemeris {
+                toc_s: f64::INFINITY,
+                ..sample()
+            },
+            GpsEphemeris {
+                ura_m: f64::NAN,
+                ..sample()
+            },
         ] {
             assert!(bad.check_ranges().is_err(), "{bad:?}");
             assert!(!store.insert(bad));
@@ -515,7 +533,12 @@ mod tests {
             ..sample()
         };
         assert_eq!(edge.check_ranges(), Ok(()));
-        let e = GpsEphemeris { af0_s: -1e300, ..sample() }.check_ranges().unwrap_err();
+        let e = GpsEphemeris {
+            af0_s: -1e300,
+            ..sample()
+        }
+        .check_ranges()
+        .unwrap_err();
         assert_eq!(e.field, "af0");
     }
 

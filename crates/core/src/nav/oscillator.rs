@@ -112,9 +112,11 @@ impl Oscillator {
 
     /// A user's oscillator file (same keys as the presets).
     pub fn load(path: &Path) -> Result<Oscillator, OscillatorError> {
-        let text = crate::check::read_text_capped(path, crate::check::MAX_TEXT_FILE_BYTES).map_err(|source| OscillatorError::Read {
-            path: path.to_path_buf(),
-            source,
+        let text = crate::check::read_text_capped(path, crate::check::MAX_TEXT_FILE_BYTES).map_err(|source| {
+            OscillatorError::Read {
+                path: path.to_path_buf(),
+                source,
+            }
         })?;
         Self::parse_from(&text, path.display().to_string())
     }

@@ -169,7 +169,9 @@ fn parse_pace(v: &str) -> Result<Pace, String> {
             .filter(|f| (MIN_PACE_FACTOR..=MAX_PACE_FACTOR).contains(f))
             .map(Pace::Factor)
             .ok_or_else(|| {
-                format!("pace must be realtime, max or xN with N within {MIN_PACE_FACTOR}..{MAX_PACE_FACTOR}, not {v:?}")
+                format!(
+                    "pace must be realtime, max or xN with N within {MIN_PACE_FACTOR}..{MAX_PACE_FACTOR}, not {v:?}"
+                )
             }),
     }
 }

@@ -119,7 +119,9 @@ impl Pacer {
         };
         let ahead_s = wrap_week(tow_s - tow0) / speed;
         // any f64 (a NaN tow, a factor that makes a gap of 1e300 s): never a panic
-        let due = Duration::try_from_secs_f64(ahead_s).ok().and_then(|d| t0.checked_add(d));
+        let due = Duration::try_from_secs_f64(ahead_s)
+            .ok()
+            .and_then(|d| t0.checked_add(d));
         let Some(due) = due.filter(|_| ahead_s <= MAX_WAIT_S) else {
             // time went back (a receiver restart in the recording) or jumped beyond any
             // wait: start again from here
