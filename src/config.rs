@@ -23,7 +23,8 @@ pub struct Config {
 
 impl Config {
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let cap = coastnav_core::check::MAX_TEXT_FILE_BYTES;
+        let text = coastnav_core::check::read_text_capped(path, cap).map_err(|source| ConfigError::Read {
             path: path.to_path_buf(),
             source,
         })?;

@@ -160,6 +160,8 @@ fn unbounded_files_are_refused_at_once() {
     let ubx = repro("ubx_len65535_then_frames.ubx");
     let o = coastnav(&["replay", &ubx, "--oscillator", "/dev/zero"]);
     assert_fails_naming(&o, &["/dev/zero", "larger than the 1048576-byte limit"]);
+    let o = coastnav(&["replay", &ubx, "--config", "/dev/zero"]);
+    assert_fails_naming(&o, &["/dev/zero", "larger than the 1048576-byte limit"]);
 }
 
 /// RINEX nav records with a toe of 1e99 s or 1e16 s or an af0 of -1e300 s: skipped (they
@@ -175,14 +177,13 @@ fn nav_records_out_of_range_are_skipped() {
 }
 
 /// The nav reader and NavStore count these (NavSkipCounts::out_of_range,
-/// NavStore::rejected); the replay summary does not list nav counts yet.
+/// NavStore::rejected), and the replay summary says so.
 #[test]
-#[ignore = "replay summary lists no nav skips (crates/core/src/replay.rs): issue 12, in progress"]
 fn nav_records_out_of_range_are_counted_in_the_summary() {
     let obs = data("goGPS_MATLAB/zimm0010.21o.gz");
     let o = coastnav(&["replay", obs.to_str().unwrap(), "--nav", &repro("nav_toe_1e99.n")]);
     let skipped = o.stderr.lines().find(|l| l.starts_with("skipped:")).unwrap_or_default();
-    assert!(skipped.contains("out of range 1"), "{}", o.stderr);
+    assert!(skipped.contains("ephemerides out of range 1"), "{}", o.stderr);
 }
 
 #[test]
@@ -205,7 +206,6 @@ fn an_epoch_line_of_200k_is_read() {
 }
 
 #[test]
-#[ignore = "config validation: issue 12, in progress"]
 fn configs_that_disable_integrity_fail_naming_the_key() {
     let ubx = data("../../replay/fault-step.ubx.gz");
     for (file, key) in [

@@ -10,7 +10,7 @@ use crate::engine::Engine;
 use crate::gnss::ephemeris::NavStore;
 use crate::gnss::time::GpsTime;
 use crate::ingest::recording::{self, detect, FileKind, RecordingError, UbxFile};
-use crate::ingest::rinex::nav::read_nav;
+use crate::ingest::rinex::nav::{read_nav, NavSkipCounts};
 use crate::ingest::rinex::obs::ObsReader;
 use crate::ingest::rinex::RinexError;
 use crate::nav::filter::FilterConfig;
@@ -80,17 +80,22 @@ enum Input {
 pub struct Replay {
     input: Input,
     session: Session,
+    /// Navigation-file records and header values outside their ICD ranges.
+    nav_skipped: NavSkipCounts,
 }
 
 impl Replay {
     pub fn open(file: &Path, navs: &[PathBuf], opts: &ReplayOptions) -> Result<Replay, ReplayError> {
         let mut nav = NavStore::new();
         let mut leap_hint = None;
+        let mut nav_skipped = NavSkipCounts::default();
         for p in navs {
             if detect(p)? != FileKind::RinexNav {
                 return Err(ReplayError::NotNav(p.clone()));
             }
             let data = read_nav(p)?;
+            nav_skipped.out_of_range += data.skipped.out_of_range;
+            nav_skipped.header_out_of_range += data.skipped.header_out_of_range;
             for e in data.ephemerides {
                 nav.insert(e);
             }
@@ -112,7 +117,11 @@ impl Replay {
         let engine = Engine::from_config(opts.solver, &opts.filter)?;
         let mut session = Session::new(engine, nav);
         session.leap_s_hint = leap_hint;
-        Ok(Replay { input, session })
+        Ok(Replay {
+            input,
+            session,
+            nav_skipped,
+        })
     }
 
     /// Run to the end of the file, handing each epoch's solution to `sink`.
@@ -186,6 +195,15 @@ impl Replay {
                 ]
             }
         };
-        all.into_iter().filter(|(_, n)| *n > 0).collect()
+        // refused by the reader (navigation files) or by the store (any source)
+        let eph_out = self.nav_skipped.out_of_range as u64 + self.session.nav().rejected();
+        let nav = [
+            ("ephemerides out of range", eph_out),
+            (
+                "nav header values out of range",
+                self.nav_skipped.header_out_of_range as u64,
+            ),
+        ];
+        all.into_iter().chain(nav).filter(|(_, n)| *n > 0).collect()
     }
 }

@@ -13,7 +13,7 @@ use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::stats::{normal_q_fast, normal_q_inv_fast, normal_q_inv_rough, NORMAL_Q_INV_ROUGH_ERR};
-use crate::config::{ConfigError, Keys};
+use crate::check::{ConfigError, Keys};
 use crate::nav::measurement::Row;
 use crate::nav::wls::{Prior, WlsFix, NUNK};
 use crate::obs::MAX_SV;

@@ -8,7 +8,7 @@ use nalgebra::{Matrix2, Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::stats::{chi2_inv_upper, normal_q_inv};
-use crate::config::{ConfigError, Keys};
+use crate::check::{ConfigError, Keys};
 use crate::nav::wls::{Prior, WlsFix};
 use crate::obs::MAX_SV;
 

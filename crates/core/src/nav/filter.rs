@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use super::clock::ClockModel;
 use super::oscillator::Oscillator;
 use super::wls::{Prior, WlsFix};
-use crate::config::{ConfigError, Keys};
+use crate::check::{ConfigError, Keys};
 use crate::gnss::constants::C_MPS;
 use crate::gnss::time::GpsTime;
 

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigError, Keys};
+use crate::check::{ConfigError, Keys};
 use crate::gnss::constants::{C_MPS, OMEGA_E_RADPS};
 use crate::gnss::corrections::{KlobucharParams, MopsZenith};
 use crate::gnss::ephemeris::{EphemerisIssue, NavStore, SatState};
