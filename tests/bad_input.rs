@@ -19,6 +19,7 @@ use coastnav_core::nav::filter::FilterConfig;
 use coastnav_core::obs::IngestEvent;
 use coastnav_core::replay::{Replay, ReplayOptions, Summary};
 use coastnav_core::session::Session;
+use coastnav_core::ubx;
 use nalgebra::Vector3;
 use proptest::prelude::*;
 use proptest::test_runner::{Config as ProptestConfig, TestRunner};
@@ -89,37 +90,25 @@ struct Frame {
 
 impl Frame {
     fn is_rawx(&self) -> bool {
-        (self.class, self.id) == (0x02, 0x15)
+        (self.class, self.id) == ubx::RXM_RAWX
     }
-}
-
-fn fletcher(d: &[u8]) -> [u8; 2] {
-    let (mut a, mut b) = (0u8, 0u8);
-    for &x in d {
-        a = a.wrapping_add(x);
-        b = b.wrapping_add(a);
-    }
-    [a, b]
 }
 
 /// The valid UBX frames of a byte stream, in order.
 fn frames(b: &[u8]) -> Vec<Frame> {
     let mut out = Vec::new();
     let mut i = 0;
-    while i + 8 <= b.len() {
-        if b[i] == 0xb5 && b[i + 1] == 0x62 {
-            let len = usize::from(u16::from_le_bytes([b[i + 4], b[i + 5]]));
-            let end = i + 8 + len;
-            if end <= b.len() && fletcher(&b[i + 2..end - 2]) == [b[end - 2], b[end - 1]] {
-                out.push(Frame {
-                    start: i,
-                    end,
-                    class: b[i + 2],
-                    id: b[i + 3],
-                });
-                i = end;
-                continue;
-            }
+    while i + ubx::OVERHEAD <= b.len() {
+        if let ubx::Scan::Frame(len) = ubx::scan(&b[i..], usize::from(u16::MAX)) {
+            let end = i + len;
+            out.push(Frame {
+                start: i,
+                end,
+                class: b[i + 2],
+                id: b[i + 3],
+            });
+            i = end;
+            continue;
         }
         i += 1;
     }
@@ -128,12 +117,7 @@ fn frames(b: &[u8]) -> Vec<Frame> {
 
 /// A UBX frame with a correct checksum.
 fn ubx_frame(class: u8, id: u8, payload: &[u8]) -> Vec<u8> {
-    let mut f = vec![0xb5, 0x62, class, id];
-    f.extend_from_slice(&(payload.len() as u16).to_le_bytes());
-    f.extend_from_slice(payload);
-    let ck = fletcher(&f[2..]);
-    f.extend_from_slice(&ck);
-    f
+    ubx::frame((class, id), payload)
 }
 
 /// Does this RAWX frame carry a valid GPS week (the decoder drops week 0)?

@@ -16,6 +16,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use coastnav_core::schema::Line;
+use coastnav_core::ubx::{RXM_RAWX, SYNC};
 use coastnav_sim::generate::simulate;
 use coastnav_sim::scenario::Scenario;
 use serde_json::Value;
@@ -537,7 +538,7 @@ fn watch_prints_one_line_per_epoch_from_either_socket() {
 /// receiver sends it.
 fn epochs_of(ubx: &[u8]) -> Vec<&[u8]> {
     let starts: Vec<usize> = (0..ubx.len().saturating_sub(3))
-        .filter(|&i| ubx[i..i + 4] == [0xB5, 0x62, 0x02, 0x15])
+        .filter(|&i| ubx[i..i + 4] == [SYNC[0], SYNC[1], RXM_RAWX.0, RXM_RAWX.1])
         .collect();
     let mut cuts = vec![0];
     cuts.extend(starts.iter().copied().filter(|&s| s > 0));
@@ -858,7 +859,11 @@ fn tcp_receiver_dropped_and_reconnected() {
     let chunks = epochs_of(&ubx);
     let half = chunks.len() / 2;
     // the simulator sends no NAV-PVT: each epoch is published at its RAWX
-    let epochs_in = |cs: &[&[u8]]| cs.iter().filter(|c| c.starts_with(&[0xB5, 0x62, 0x02, 0x15])).count();
+    let epochs_in = |cs: &[&[u8]]| {
+        cs.iter()
+            .filter(|c| c.starts_with(&[SYNC[0], SYNC[1], RXM_RAWX.0, RXM_RAWX.1]))
+            .count()
+    };
 
     let mut conn = accept_within(&listener);
     for c in &chunks[..half] {

@@ -182,36 +182,44 @@ fn coldstart_ephemerides_match_rinex() {
     println!("coldstart: worst field difference {worst:.3} LSB");
 }
 
-#[test]
-fn coldstart_klobuchar_and_utc_match_rinex_header() {
-    let frames = gps_frames(COLDSTART_UBX);
-    let nav = coldstart_nav();
-    let (outputs, _) = decode_all(&frames, WordPolarity::WholeWordComplemented, COLDSTART_WEEK);
-    let Some((iono, utc)) = outputs.iter().find_map(|o| match o {
-        LnavOutput::IonoUtc(k, u) => Some((*k, *u)),
-        LnavOutput::Ephemeris(_) => None,
-    }) else {
-        println!("coldstart: no subframe 4 page 18 in the stream");
-        return;
+/// The SV ID (page) of a subframe 4, read straight from u-blox's words (data bits
+/// 29..6 of each 30-bit word, inverted when the previous word's D30 is set):
+/// independent of the decoder under test.
+fn subframe4_page(words: &[u32]) -> Option<u32> {
+    let data = |k: usize| {
+        let w = words[k] & 0x3fff_ffff;
+        if words[k - 1] & 1 == 1 {
+            w ^ 0x3fff_ffc0
+        } else {
+            w
+        }
     };
-    println!("coldstart: {iono:?}\n{utc:?}");
-    let header = nav.iono.expect("GPSA/GPSB in header");
-    let (alpha, beta) = (header.alpha, header.beta);
-    let alpha_lsb = [p2(-30), p2(-27), p2(-24), p2(-24)];
-    let beta_lsb = [p2(11), p2(14), p2(16), p2(16)];
-    for k in 0..4 {
-        // The header prints 4 significant digits.
-        let tol_a = alpha_lsb[k].max(alpha[k].abs() * 1e-3);
-        let tol_b = beta_lsb[k].max(beta[k].abs() * 1e-3);
-        assert!((iono.alpha[k] - alpha[k]).abs() <= tol_a, "alpha{k}");
-        assert!((iono.beta[k] - beta[k]).abs() <= tol_b, "beta{k}");
-    }
-    // GPUT line: A0, A1, tot, WNt.
-    assert!((utc.a0_s - 3.725290298e-9).abs() < 1e-18);
-    assert!((utc.a1_s_per_s - 5.32907052e-15).abs() < 1e-22);
-    assert_eq!(utc.tot_s, 61_440.0);
-    assert_eq!(utc.wnt, 2364);
-    assert_eq!(utc.dt_ls_s, 18);
+    (words.len() >= 3 && (data(1) >> 8) & 7 == 4).then(|| (data(2) >> 22) & 0x3f)
+}
+
+/// The cold start's 9 minutes hold no subframe 4 page 18 (SV ID 56: broadcast
+/// every 12.5 min), as a scan of its raw words shows, and the decoder must then
+/// give no ionosphere/UTC parameters; it finds the pages that are there.
+#[test]
+fn coldstart_holds_no_page_18_and_none_is_decoded() {
+    let frames = gps_frames(COLDSTART_UBX);
+    let pages: std::collections::BTreeSet<u32> = frames.iter().filter_map(|f| subframe4_page(&f.words)).collect();
+    println!("coldstart: subframe 4 pages {pages:?}");
+    assert!(
+        pages.len() >= 10 && pages.contains(&57),
+        "the scan finds the stream's pages: {pages:?}"
+    );
+    assert!(
+        !pages.contains(&56),
+        "page 18 is in the stream after all: test it against the header"
+    );
+    let (outputs, stats) = decode_all(&frames, WordPolarity::WholeWordComplemented, COLDSTART_WEEK);
+    let iono_utc = outputs.iter().filter(|o| matches!(o, LnavOutput::IonoUtc(..))).count();
+    assert_eq!(
+        (iono_utc, stats.iono_utc),
+        (0, 0),
+        "decoded a page 18 the stream does not hold"
+    );
 }
 
 #[test]

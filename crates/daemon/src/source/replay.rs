@@ -268,7 +268,7 @@ mod tests {
     fn splitting_keeps_every_byte_and_finds_rawx() {
         let mut stream = b"$GPGGA,junk*00\r\n".to_vec();
         stream.extend(rawx(100.0));
-        stream.extend([0xb5, 0x62, 0x01]); // a broken header
+        stream.extend([ubx::SYNC[0], ubx::SYNC[1], 0x01]); // a broken header
         stream.extend(frame(NAV_PVT, &[7u8; 92]));
         stream.extend(rawx(101.0));
         let mut bad = rawx(102.0);
