@@ -475,6 +475,25 @@ fn replay_reads_stdin_and_fifos_like_files() {
         );
     }
 
+    // a navigation file through stdin too (RINEX, read once)
+    let nav_bytes = std::fs::read(data(CBW_NAV)).unwrap();
+    let by_path = coastnav(&[&"replay", &data(ZIMM_OBS), &"--nav", &data(CBW_NAV)]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_coastnav"))
+        .arg("replay")
+        .arg(data(ZIMM_OBS))
+        .args(["--nav", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let writer = std::thread::spawn(move || stdin.write_all(&nav_bytes));
+    let o = child.wait_with_output().unwrap();
+    writer.join().unwrap().unwrap();
+    assert!(o.status.success(), "--nav -: {}", text(&o.stderr));
+    assert!(o.stdout == by_path.stdout, "--nav - differs from the file");
+
     let dir = tempfile::tempdir().unwrap();
     let fifo = dir.path().join("session.fifo");
     let made = Command::new("mkfifo").arg(&fifo).status().expect("mkfifo (coreutils)");

@@ -9,8 +9,8 @@ use crate::config::SolverConfig;
 use crate::engine::Engine;
 use crate::gnss::ephemeris::NavStore;
 use crate::gnss::time::GpsTime;
-use crate::ingest::recording::{self, detect, FileKind, RecordingError, UbxFile};
-use crate::ingest::rinex::nav::{read_nav, NavSkipCounts};
+use crate::ingest::recording::{self, FileKind, RecordingError, UbxFile};
+use crate::ingest::rinex::nav::{parse_nav, NavSkipCounts};
 use crate::ingest::rinex::obs::ObsReader;
 use crate::ingest::rinex::RinexError;
 use crate::nav::filter::FilterConfig;
@@ -90,10 +90,12 @@ impl Replay {
         let mut leap_hint = None;
         let mut nav_skipped = NavSkipCounts::default();
         for p in navs {
-            if detect(p)? != FileKind::RinexNav {
+            // opened once, like the observations: a FIFO or `-` works here too
+            let opened = recording::open(p)?;
+            if opened.kind != FileKind::RinexNav {
                 return Err(ReplayError::NotNav(p.clone()));
             }
-            let data = read_nav(p)?;
+            let data = parse_nav(opened.reader, &p.display().to_string())?;
             nav_skipped.out_of_range += data.skipped.out_of_range;
             nav_skipped.header_out_of_range += data.skipped.header_out_of_range;
             for e in data.ephemerides {

@@ -95,12 +95,6 @@ pub fn classify(head: &[u8]) -> Result<FileKind, &'static str> {
     Err("no UBX frames or RINEX header found")
 }
 
-/// The kind of the file at `path` (opened and closed again: for the navigation
-/// files, which are read by path).
-pub fn detect(path: &Path) -> Result<FileKind, RecordingError> {
-    open(path).map(|o| o.kind)
-}
-
 /// A UBX log read in chunks through the streaming decoder.
 pub struct UbxFile {
     path: PathBuf,
