@@ -439,12 +439,33 @@ fn sim_then_replay() {
     fails_with_one_line("unknown scenario key", &o, "sede");
 }
 
+/// `coastnav ARGS` with `bytes` written to its standard input.
+fn with_stdin(args: &[&dyn AsRef<std::ffi::OsStr>], bytes: Vec<u8>) -> Output {
+    use std::io::Write;
+    use std::process::Stdio;
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_coastnav"));
+    for a in args {
+        cmd.arg(a);
+    }
+    let mut child = cmd
+        .env_remove("RUST_LOG")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let writer = std::thread::spawn(move || stdin.write_all(&bytes));
+    let out = child.wait_with_output().unwrap();
+    writer.join().unwrap().unwrap();
+    out
+}
+
 /// `replay -` reads stdin, plain or gzip, and a FIFO is read once: the lines
 /// are those of the file itself (format detection works on the stream's head).
 #[test]
 fn replay_reads_stdin_and_fifos_like_files() {
     use std::io::Write;
-    use std::process::Stdio;
     let session = Path::new(env!("CARGO_MANIFEST_DIR")).join("replay/static-tcxo.ubx.gz");
     let gz = std::fs::read(&session).unwrap();
     let plain = coastnav_core::ingest::gzip::gunzip(&gz).unwrap();
@@ -452,22 +473,8 @@ fn replay_reads_stdin_and_fifos_like_files() {
     assert!(from_file.status.success(), "{}", text(&from_file.stderr));
     assert_eq!(lines(&text(&from_file.stdout)).len(), 3600);
 
-    let through_stdin = |bytes: Vec<u8>| {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_coastnav"))
-            .args(["replay", "-"])
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let mut stdin = child.stdin.take().unwrap();
-        let writer = std::thread::spawn(move || stdin.write_all(&bytes));
-        let out = child.wait_with_output().unwrap();
-        writer.join().unwrap().unwrap();
-        out
-    };
     for (what, bytes) in [("plain", plain.clone()), ("gzip", gz)] {
-        let o = through_stdin(bytes);
+        let o = with_stdin(&[&"replay", &"-"], bytes);
         assert!(o.status.success(), "{what}: {}", text(&o.stderr));
         assert!(
             o.stdout == from_file.stdout,
@@ -478,19 +485,7 @@ fn replay_reads_stdin_and_fifos_like_files() {
     // a navigation file through stdin too (RINEX, read once)
     let nav_bytes = std::fs::read(data(CBW_NAV)).unwrap();
     let by_path = coastnav(&[&"replay", &data(ZIMM_OBS), &"--nav", &data(CBW_NAV)]);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_coastnav"))
-        .arg("replay")
-        .arg(data(ZIMM_OBS))
-        .args(["--nav", "-"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut stdin = child.stdin.take().unwrap();
-    let writer = std::thread::spawn(move || stdin.write_all(&nav_bytes));
-    let o = child.wait_with_output().unwrap();
-    writer.join().unwrap().unwrap();
+    let o = with_stdin(&[&"replay", &data(ZIMM_OBS), &"--nav", &"-"], nav_bytes);
     assert!(o.status.success(), "--nav -: {}", text(&o.stderr));
     assert!(o.stdout == by_path.stdout, "--nav - differs from the file");
 

@@ -225,31 +225,24 @@ fn replay_pace_factors_out_of_range_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("coastnav.sock");
     let ubx = repro("ubx_len65535_then_frames.ubx");
-    for pace in ["x1e-300", "x1e-14", "x1e300", "xnan"] {
+    let run = |pace: &str| {
         let src = format!("replay:{ubx}?pace={pace}");
-        let o = coastnav(&[
+        let sock = sock.to_str().unwrap();
+        coastnav(&[
             "run",
             "--source",
             &src,
             "--socket",
-            sock.to_str().unwrap(),
+            sock,
             "--gpsd",
             "off",
             "--exit-at-end",
-        ]);
-        assert_fails_naming(&o, &[&format!("pace={pace}"), "0.001..1000000"]);
+        ])
+    };
+    for pace in ["x1e-300", "x1e-14", "x1e300", "xnan"] {
+        assert_fails_naming(&run(pace), &[&format!("pace={pace}"), "0.001..1000000"]);
     }
     // the fastest factor accepted still replays to the end and exits 0
-    let src = format!("replay:{ubx}?pace=x1e6");
-    let o = coastnav(&[
-        "run",
-        "--source",
-        &src,
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
-        "off",
-        "--exit-at-end",
-    ]);
+    let o = run("x1e6");
     assert_eq!(o.code, Some(0), "{}", o.stderr);
 }
