@@ -16,8 +16,20 @@ fn data(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(rel)
 }
 
+/// The ZIMM observations as plain RINEX (the repository keeps them gzipped):
+/// decompressed once into target/, so the benchmark times parsing, not gunzip.
+fn zimm_obs() -> PathBuf {
+    let plain = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-data/zimm0010.21o");
+    if !plain.exists() {
+        let gz = std::fs::read(data("goGPS_MATLAB/zimm0010.21o.gz")).expect("ZIMM observations");
+        std::fs::create_dir_all(plain.parent().unwrap()).unwrap();
+        std::fs::write(&plain, coastnav_core::ingest::gzip::gunzip(&gz).unwrap()).unwrap();
+    }
+    plain
+}
+
 fn zimm_replay(c: &mut Criterion) {
-    let obs = data("goGPS_MATLAB/zimm0010.21o.gz");
+    let obs = zimm_obs();
     let nav = vec![data("nav-solutions_data/cbw10010.21n")];
     let opts = ReplayOptions::default();
     let mut g = c.benchmark_group("zimm");
