@@ -4,7 +4,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{plot_err, PlotError};
+use super::{legend, plot_err, PlotError};
 use crate::calibrate::{AdevEstimate, Calibration, Coefficient};
 
 /// Log-log plot: the points with 1-sigma error bars, the fitted model and its
@@ -109,13 +109,7 @@ pub fn allan(path: &Path, session: &Path, cal: &Calibration) -> Result<(), PlotE
         .map_err(|e| err(&e))?
         .label("overlapping ADEV +- 1 sigma")
         .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.filled()));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| err(&e))?;
+    legend(&mut chart).map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
     Ok(())
 }

@@ -4,6 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
+use plotters::coord::CoordTranslate;
+use plotters::prelude::*;
+
 pub mod allan;
 pub mod map;
 pub mod report;
@@ -22,4 +25,16 @@ fn plot_err(path: &Path) -> impl Fn(&dyn std::fmt::Display) -> PlotError + '_ {
         path: path.to_path_buf(),
         message: e.to_string(),
     }
+}
+
+/// The legend every plot shares: upper right, boxed, on a light background.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
 }

@@ -212,12 +212,7 @@ fn draw_errors(
             .label(*label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
+    super::legend(&mut chart)
 }
 
 fn draw_sats(area: &Panel, x_range: std::ops::Range<f64>, sats: &[(f64, Option<f64>)]) -> DrawResult {
