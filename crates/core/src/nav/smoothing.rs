@@ -125,30 +125,27 @@ impl Smoother {
     /// epoch's common step (a receiver's code-carrier step or clock step moves all
     /// satellites alike; a step on one satellite is a fault the smoothing must not
     /// spread over the window: its filter restarts and RAIM sees it whole).
+    ///
+    /// A flagged receiver clock reset (RAWX clkReset: whole milliseconds) moves
+    /// code and carrier alike, so the smoothing carries on across it: the common
+    /// jump of the carriers against their Doppler is the clock's, not a slip. If
+    /// the code moved and the carriers did not (or the other way), every filter
+    /// restarts.
     fn code_steps(&self, obs: &EpochObs, t: f64) -> ArrayVec<Option<CodeStep>, MAX_SV> {
-        let mut steps: ArrayVec<Option<CodeStep>, MAX_SV> = obs
-            .sats
+        let mut raw: ArrayVec<Option<RawStep>, MAX_SV> = obs.sats.iter().map(|s| self.raw_step(s, t)).collect();
+        if obs.clock_reset && !clock_reset_moved_both(&mut raw) {
+            return raw.iter().map(|_| None).collect();
+        }
+        let mut steps: ArrayVec<Option<CodeStep>, MAX_SV> = raw
             .iter()
-            .map(|s| {
-                let tr = self.tracks[s.prn as usize]?;
-                let carrier_m = carrier_m(s)?;
-                let lock = s.lock_time_s.unwrap_or(f64::INFINITY);
-                if !continues(&tr, t, lock, obs.clock_reset) {
-                    return None;
-                }
-                let predicted_m = tr.smoothed_m + (carrier_m - tr.carrier_m);
-                let innovation_m = s.pseudorange_m - predicted_m;
-                let slipped = match (tr.doppler_hz, s.doppler_hz) {
-                    (Some(d0), Some(d1)) => {
-                        let integrated_m = -L1_WAVELENGTH_M * 0.5 * (d0 + d1) * (t - tr.tow_total_s);
-                        (carrier_m - tr.carrier_m - integrated_m).abs() > DOPPLER_GATE_M
-                    }
-                    _ => innovation_m.abs() > CODE_GATE_M,
-                };
-                Some(CodeStep {
-                    predicted_m,
-                    slipped,
-                    own_m: innovation_m,
+            .map(|r| {
+                r.map(|r| CodeStep {
+                    predicted_m: r.predicted_m,
+                    slipped: match r.carrier_vs_doppler_m {
+                        Some(d) => d.abs() > DOPPLER_GATE_M,
+                        None => r.innovation_m.abs() > CODE_GATE_M,
+                    },
+                    own_m: r.innovation_m,
                 })
             })
             .collect();
@@ -164,6 +161,57 @@ impl Smoother {
         steps.iter_mut().flatten().for_each(|c| c.own_m -= median);
         steps
     }
+
+    /// One satellite's code and carrier against its track, when the carrier continues.
+    fn raw_step(&self, s: &SatObs, t: f64) -> Option<RawStep> {
+        let tr = self.tracks[s.prn as usize]?;
+        let carrier_m = carrier_m(s)?;
+        let lock = s.lock_time_s.unwrap_or(f64::INFINITY);
+        if !continues(&tr, t, lock) {
+            return None;
+        }
+        let predicted_m = tr.smoothed_m + (carrier_m - tr.carrier_m);
+        let carrier_vs_doppler_m = tr.doppler_hz.zip(s.doppler_hz).map(|(d0, d1)| {
+            let integrated_m = -L1_WAVELENGTH_M * 0.5 * (d0 + d1) * (t - tr.tow_total_s);
+            carrier_m - tr.carrier_m - integrated_m
+        });
+        Some(RawStep {
+            predicted_m,
+            innovation_m: s.pseudorange_m - predicted_m,
+            carrier_vs_doppler_m,
+        })
+    }
+}
+
+/// At a flagged clock reset: remove the carriers' common jump against their
+/// Doppler (the clock step) and say whether code and carrier moved alike (the
+/// median code innovation within the code gate). Needs three satellites.
+fn clock_reset_moved_both(raw: &mut [Option<RawStep>]) -> bool {
+    let median = |v: &mut ArrayVec<f64, MAX_SV>| {
+        v.sort_by(f64::total_cmp);
+        (v.len() >= 3).then(|| v[v.len() / 2])
+    };
+    let mut innovations: ArrayVec<f64, MAX_SV> = raw.iter().flatten().map(|r| r.innovation_m).collect();
+    if !median(&mut innovations).is_some_and(|m| m.abs() <= CODE_GATE_M) {
+        return false;
+    }
+    let mut jumps: ArrayVec<f64, MAX_SV> = raw.iter().flatten().filter_map(|r| r.carrier_vs_doppler_m).collect();
+    if let Some(jump_m) = median(&mut jumps) {
+        for d in raw.iter_mut().flatten().filter_map(|r| r.carrier_vs_doppler_m.as_mut()) {
+            *d -= jump_m;
+        }
+    }
+    true
+}
+
+/// A satellite's code and carrier against its track, before the epoch's common
+/// steps are taken out.
+#[derive(Debug, Clone, Copy)]
+struct RawStep {
+    predicted_m: f64,
+    innovation_m: f64,
+    /// The carrier's change less the integrated Doppler, m (with Doppler both ends).
+    carrier_vs_doppler_m: Option<f64>,
 }
 
 /// The carrier phase in metres, when tracked.
@@ -183,9 +231,9 @@ struct CodeStep {
 }
 
 /// The carrier has been tracked without interruption since the last epoch.
-fn continues(tr: &Track, t: f64, lock_time_s: f64, clock_reset: bool) -> bool {
+fn continues(tr: &Track, t: f64, lock_time_s: f64) -> bool {
     let dt = t - tr.tow_total_s;
-    dt > 0.0 && dt <= MAX_GAP_S && lock_time_s >= tr.lock_time_s && !clock_reset
+    dt > 0.0 && dt <= MAX_GAP_S && lock_time_s >= tr.lock_time_s
 }
 
 #[cfg(test)]
@@ -232,6 +280,62 @@ mod tests {
         let mut e = epoch(1201.0, range + 500.0 - 2.0, range + 500.0 - 1234.5 + 200.0, 0.5);
         s.apply(&mut e);
         assert!((e.sats[0].pseudorange_m - (range + 500.0 - 2.0)).abs() < 1e-9);
+    }
+
+    /// Four satellites, ranges growing at their own rates, code noise +-2 m, clean
+    /// carrier and Doppler; from `reset_at` on, the receiver clock is 1 ms later
+    /// on the code, and on the carrier too when `carrier_moves`.
+    fn reset_run(reset_at: usize, carrier_moves: bool) -> Vec<f64> {
+        let mut s = Smoother::new(100.0, 0.0);
+        let ms_m = C_MPS * 1e-3;
+        let mut errors = Vec::new();
+        for k in 0..reset_at + 5 {
+            let mut e = EpochObs {
+                time: GpsTime::new(2000, 1000.0 + k as f64),
+                clock_reset: k == reset_at,
+                ..Default::default()
+            };
+            let jump = if k >= reset_at { ms_m } else { 0.0 };
+            for prn in 1..=4u8 {
+                let rate = 300.0 * prn as f64;
+                let range = 2.2e7 + rate * k as f64;
+                let noise = if (k + prn as usize).is_multiple_of(2) {
+                    2.0
+                } else {
+                    -2.0
+                };
+                let carrier = range - 1234.5 + if carrier_moves { jump } else { 0.0 };
+                e.sats.push(SatObs {
+                    prn,
+                    pseudorange_m: range + jump + noise,
+                    carrier_cycles: Some(carrier / L1_WAVELENGTH_M),
+                    doppler_hz: Some(-rate / L1_WAVELENGTH_M),
+                    cno_dbhz: 45.0,
+                    pr_sigma_m: None,
+                    lock_time_s: Some(k as f64),
+                });
+            }
+            s.apply(&mut e);
+            errors.push(e.sats[0].pseudorange_m - (2.2e7 + 300.0 * k as f64 + jump));
+        }
+        errors
+    }
+
+    #[test]
+    fn smoothing_continues_across_a_flagged_clock_reset() {
+        let errors = reset_run(150, true);
+        // the average (noise +-2 m) continues through the reset and after it
+        for (k, e) in errors.iter().enumerate().skip(100) {
+            assert!(e.abs() < 0.1, "epoch {k}: smoothed error {e}");
+        }
+    }
+
+    #[test]
+    fn a_reset_on_the_code_alone_restarts_the_smoothing() {
+        let errors = reset_run(150, false);
+        assert!(errors[149].abs() < 0.1);
+        // the raw code (noise 2 m) passes through at the reset
+        assert!((errors[150].abs() - 2.0).abs() < 1e-6, "{}", errors[150]);
     }
 
     #[test]
