@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Run every fuzz target for SECONDS (default 30) on the nightly toolchain; exit
 # non-zero on any crash, panic, hang (10 s for one input) or out-of-memory
-# (2 GB). CI: `fuzz/run.sh 20`; a campaign: `fuzz/run.sh 3600`.
+# (2 GB). CI: `fuzz/run.sh 20`; a campaign: `fuzz/run.sh 3600`; only some
+# targets: `fuzz/run.sh 3600 ubx_path rinex_path`.
 #
 # The targets are cargo-fuzz's (`cargo +nightly fuzz run TARGET` works too);
 # this script builds them the way cargo-fuzz does (libFuzzer, SanitizerCoverage,
@@ -20,7 +21,8 @@ export RUSTFLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-level=4
 cargo $TOOLCHAIN build --release --bins --target "$TRIPLE" --target-dir target
 BIN=target/$TRIPLE/release
 status=0
-targets=$(sed -n 's/^name = "\([a-z_]*\)"$/\1/p' Cargo.toml | grep -v coastnav-fuzz)
+targets=${*:2}
+targets=${targets:-$(sed -n 's/^name = "\([a-z_]*\)"$/\1/p' Cargo.toml | grep -v coastnav-fuzz)}
 for t in $targets; do
     max_len=4096
     case $t in ubx_path|rinex_path) max_len=32768 ;; rinex_obs|rinex_nav) max_len=16384 ;; esac
