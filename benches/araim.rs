@@ -30,6 +30,7 @@ fn epoch() -> Vec<AraimRow> {
             let sigma_m = 0.8 + 2.0 * (-el_deg / 15.0).exp();
             AraimRow {
                 g_enu: Vector4::new(-el.cos() * az.sin(), -el.cos() * az.cos(), -el.sin(), 1.0),
+                sigma_w_m: sigma_m,
                 sigma_int_m: sigma_m,
                 sigma_acc_m: 2.0 / 3.0 * sigma_m,
                 b_nom_m: cfg.b_nom_m,
@@ -40,6 +41,7 @@ fn epoch() -> Vec<AraimRow> {
         .collect();
     rows.push(AraimRow {
         g_enu: Vector4::new(0.0, 0.0, 0.0, 1.0),
+        sigma_w_m: 1.5,
         sigma_int_m: 1.5,
         sigma_acc_m: 1.5,
         b_nom_m: 0.0,

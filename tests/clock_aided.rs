@@ -68,6 +68,14 @@ fn run(ubx: &[u8], engine: Engine) -> Vec<Solution> {
                 "covariance not symmetric"
             );
             assert!(p.cholesky().is_some(), "covariance not positive definite");
+            // the bound carried through the same gains stays above the accuracy
+            // covariance (integrity sigmas >= accuracy sigmas, the same Q)
+            let margin = f.covariance_int() - p;
+            let min = margin.symmetric_eigen().eigenvalues.min();
+            assert!(
+                min >= -1e-9 * p.abs().max(),
+                "bound below the accuracy covariance: {min}"
+            );
         }
     }
     out.extend(session.finish());
@@ -81,7 +89,9 @@ fn shipped(name: &str) -> (Scenario, SimOutput) {
 }
 
 /// weak-geometry-4sat with its CSAC: the minute with three satellites still has
-/// clock-aided 3-D fixes, their errors inside the reported 3 sigma.
+/// clock-aided 3-D fixes, their errors inside 3 sigma of the bounding covariance
+/// (a claim for every epoch is the integrity model's; the accuracy sigmas are
+/// the nominal ones, and this session's errors are correlated for minutes).
 #[test]
 fn three_satellite_fixes_with_a_good_clock() {
     let (_, sim) = shipped("weak-geometry-4sat");
@@ -98,7 +108,7 @@ fn three_satellite_fixes_with_a_good_clock() {
         assert_eq!(s.outcome.mode, Mode::ClockAided);
         let e = frame.enu_of_point(&f.ecef_m);
         for k in 0..3 {
-            let sigma = f.cov_enu[(k, k)].sqrt();
+            let sigma = f.cov_int_enu[(k, k)].sqrt();
             assert!(
                 e[k].abs() <= 3.0 * sigma,
                 "axis {k}: error {:.2} m, sigma {sigma:.2} m",
@@ -122,15 +132,30 @@ fn three_satellite_fixes_with_a_good_clock() {
 }
 
 /// clock-jump: both -1 ms steps found at their epochs (RAWX clkReset), moved into
-/// the clock, never a position jump beyond 3 sigma, never a restart.
+/// the clock, never a position jump beyond 3 sigma (bounding), never a restart;
+/// the carrier smoothing carries on across them (code and carrier moved alike),
+/// so the vertical does not step at a jump (with the smoothing restarting it
+/// stepped by 1.0 and 3.5 m).
 #[test]
 fn clock_jumps_are_absorbed() {
     let (s, sim) = shipped("clock-jump");
     let sols = run(&sim.ubx, engine("tcxo-low"));
     let start = s.start_time().unwrap();
     let truth = Vector3::from(sim.truth.static_ecef_m.unwrap());
+    let frame = EnuFrame::at(truth);
     let mut jumps = Vec::new();
+    let mut last_up: Option<f64> = None;
     for sol in &sols[1..] {
+        let up = sol.outcome.fix.as_ref().ok().map(|f| frame.enu_of_point(&f.ecef_m).z);
+        if sol.outcome.clock.is_some_and(|c| c.jump_ms.is_some()) {
+            let step = (up.unwrap() - last_up.unwrap()).abs();
+            assert!(
+                step < 0.5,
+                "vertical step {step:.2} m at the jump at {}",
+                sol.outcome.time.tow_s
+            );
+        }
+        last_up = up;
         let c = sol
             .outcome
             .clock
@@ -141,7 +166,7 @@ fn clock_jumps_are_absorbed() {
         }
         if let Ok(f) = &sol.outcome.fix {
             let err = (f.ecef_m - truth).norm();
-            let sigma = f.cov.fixed_view::<3, 3>(0, 0).trace().sqrt();
+            let sigma = f.cov_int.fixed_view::<3, 3>(0, 0).trace().sqrt();
             assert!(
                 err <= 3.0 * sigma,
                 "error {err:.1} m, 3D sigma {sigma:.1} m at {}",

@@ -34,10 +34,13 @@ fn solver(p_fa: f64) -> SolverConfig {
 
 /// The detector alone (an exclusion holds a satellite out and changes what follows),
 /// with the chi-square test's own protection levels.
+/// Detection only, WRAIM, and the accuracy sigmas as configured (not scaled for
+/// the report), so that a test can rebuild the statistic from the reported ones.
 fn detector(p_fa: f64) -> SolverConfig {
     let mut s = solver(p_fa);
     s.raim.max_exclusions = 0;
     s.raim.protection = Protection::Wraim;
+    s.model.learning.window_s = 0.0;
     s
 }
 

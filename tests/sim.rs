@@ -165,16 +165,17 @@ fn static_tcxo_errors_match_the_configured_noise() {
         for row in &f.rows {
             let sim_sigma = rec.sats.iter().find(|s| s.prn == row.prn).unwrap().sigma_m;
             let g = Vector4::new(-row.los.x, -row.los.y, -row.los.z, 1.0);
-            let w = 1.0 / (row.sigma_m * row.sigma_m);
+            let w = 1.0 / (row.sigma_w_m * row.sigma_w_m);
             inner += g * g.transpose() * (w * w * sim_sigma * sim_sigma);
         }
-        let p = f.cov * inner * f.cov;
+        let p = f.cov_w * inner * f.cov_w;
         let rot = frame.rot;
         let p_enu = rot * p.fixed_view::<3, 3>(0, 0) * rot.transpose();
         h2_pred += p_enu[(0, 0)] + p_enu[(1, 1)];
         n += 1;
         let clock_err_m = f.clock_bias_m - C_MPS * rec.clock_bias_s;
-        clock_ok += usize::from(clock_err_m.abs() <= 3.0 * f.cov[(3, 3)].sqrt());
+        // every epoch: the bound's claim
+        clock_ok += usize::from(clock_err_m.abs() <= 3.0 * f.cov_int[(3, 3)].sqrt());
         clock_n += 1;
         Ok(())
     })

@@ -8,7 +8,7 @@
 pub mod text;
 
 use arrayvec::ArrayVec;
-use nalgebra::{Matrix2, Matrix4, Vector2};
+use nalgebra::{Matrix2, Vector2};
 use rayon::prelude::*;
 
 use coastnav_core::config::SolverConfig;
@@ -21,6 +21,7 @@ use coastnav_core::integrity::araim::{clock_row, mhss, satellite_row, AraimRow, 
 use coastnav_core::integrity::raim::RaimConfig;
 use coastnav_core::nav::clock::ClockModel;
 use coastnav_core::nav::measurement::{atmosphere, linearise, Prepared, Receiver};
+use coastnav_core::nav::wls::{snapshot_clock_var, ClockVar};
 
 /// What the study is asked.
 #[derive(Debug, Clone)]
@@ -105,9 +106,17 @@ fn point(study: &Study, ephs: &[GpsEphemeris], table: Option<&PriorTable>, lat: 
         let sample = Sample::new(study, ephs, rx_m, &t);
         p.snapshot.add(sample.levels(None, &study.solver));
         if let Some(table) = table {
-            let prior = sample
-                .snapshot_clock_var_m2()
-                .map(|v| table.predicted_var_m2(v * sample.deflate));
+            // the filter's steady state under its weights; the other two through the
+            // same gains scaled by R / R_w (exact but for the process noise, which
+            // the bound keeps: an upper bound when R_int >= R_w)
+            let prior = sample.snapshot_clock_var().map(|v| {
+                let w_m2 = table.predicted_var_m2(v.w_m2 * sample.deflate);
+                ClockVar {
+                    w_m2,
+                    acc_m2: w_m2 * v.acc_m2 / v.w_m2,
+                    int_m2: w_m2 * (v.int_m2 / v.w_m2).max(1.0),
+                }
+            });
             p.aided
                 .add(prior.and_then(|var| sample.levels(Some(var), &study.solver)));
         }
@@ -155,21 +164,20 @@ impl Sample {
         }
     }
 
-    /// The snapshot clock variance (integrity weights): what one epoch tells the filter.
-    fn snapshot_clock_var_m2(&self) -> Option<f64> {
-        let n: Matrix4<f64> = self
-            .rows
-            .iter()
-            .map(|r| r.g_enu * r.g_enu.transpose() / (r.sigma_int_m * r.sigma_int_m))
-            .sum();
-        n.try_inverse().map(|c| c[(3, 3)]).filter(|v| v.is_finite() && *v > 0.0)
+    /// The snapshot clock variances: what one epoch tells the filter.
+    fn snapshot_clock_var(&self) -> Option<ClockVar> {
+        snapshot_clock_var(
+            self.rows
+                .iter()
+                .map(|r| (r.g_enu, r.sigma_w_m, r.sigma_acc_m, r.sigma_int_m)),
+        )
     }
 
-    /// (HPL, VPL, available) with an optional clock prior variance.
-    fn levels(&self, clock_var_m2: Option<f64>, solver: &SolverConfig) -> Option<(f64, f64, bool)> {
+    /// (HPL, VPL, available) with an optional clock prior.
+    fn levels(&self, clock_var: Option<ClockVar>, solver: &SolverConfig) -> Option<(f64, f64, bool)> {
         let mut rows = self.rows.clone();
-        if let Some(v) = clock_var_m2 {
-            rows.push(clock_row(v.sqrt(), 0.0));
+        if let Some(v) = clock_var {
+            rows.push(clock_row(&v, 0.0));
         }
         let m = mhss(&rows, &solver.araim).ok()?;
         Some((

@@ -13,6 +13,7 @@ use crate::integrity::raim::{Integrity, RaimTables, Suspect};
 use crate::nav::clock::ClockModel;
 use crate::nav::filter::{ClockFilter, ClockState, FilterConfig, Prediction, MS_M};
 use crate::nav::measurement::{atmosphere, linearise, prepare, sagnac_range_m, Prepared, Unused};
+use crate::nav::noise::NoiseScale;
 use crate::nav::oscillator::{Oscillator, OscillatorError};
 use crate::nav::smoothing::Smoother;
 use crate::nav::wls::{solve, NoFix, Prior, Rejections, WlsFix};
@@ -115,6 +116,8 @@ pub struct Engine {
     /// Last solution [x, y, z, c dt]: the next Gauss-Newton start.
     last: Option<Vector4<f64>>,
     held_out: HoldOut,
+    /// The learnt scale of the reported accuracy sigmas.
+    noise: NoiseScale,
 }
 
 impl Default for Engine {
@@ -160,13 +163,14 @@ impl Engine {
             filter: None,
             last: None,
             held_out: HoldOut::default(),
+            noise: NoiseScale::new(cfg.model.learning),
         }
     }
 
     /// Clock-aided positioning with the position + four-state clock filter.
     pub fn with_filter(cfg: SolverConfig, filter: ClockFilter) -> Self {
         Engine {
-            filter: Some(filter),
+            filter: Some(filter.with_weights(cfg.model.weights)),
             ..Engine::new(cfg)
         }
     }
@@ -178,6 +182,11 @@ impl Engine {
     /// The clock filter, when the engine runs one.
     pub fn filter(&self) -> Option<&ClockFilter> {
         self.filter.as_ref()
+    }
+
+    /// The learnt factor on the reported accuracy sigmas.
+    pub fn accuracy_scale(&self) -> f64 {
+        self.noise.scale()
     }
 
     pub fn step(&mut self, raw: &EpochObs, nav: &NavStore) -> EpochOutcome {
@@ -226,6 +235,25 @@ impl Engine {
         if let Ok(f) = &fix {
             self.review_held(&held, f, &obs.time, nav);
         }
+        // a fix that passed its test tells the scale of the nominal errors: the
+        // satellites' own (snapshot) test, for the clock row's variance is the
+        // deflated, conservative one and would pull the scale down
+        let snapshot_test = match (&solved.side, solved.mode) {
+            (Some(side), _) => Some(&side.integrity),
+            (None, Mode::Snapshot) => Some(&integrity),
+            (None, Mode::ClockAided) => None,
+        };
+        if let Some(Integrity::Available(r)) = snapshot_test {
+            if !r.fault_detected {
+                self.noise.learn(&obs.time, r.statistic, r.dof);
+            }
+        }
+        let scale = self.noise.scale();
+        let fix = fix.map(|f| f.with_reported_scale(scale));
+        let clock = solved.clock.map(|c| ClockReport {
+            state: c.state.with_reported_scale(scale),
+            ..c
+        });
         self.last = fix
             .as_ref()
             .ok()
@@ -236,7 +264,7 @@ impl Engine {
             mode: solved.mode,
             sats: report(obs, &prepared, &held, &fix, &rejected),
             fix,
-            clock: solved.clock,
+            clock,
             integrity,
             excluded,
             held_out: self.held_out.prns().collect(),
@@ -336,6 +364,7 @@ impl Engine {
             }
         }
         let prior = filter.prior(&pred);
+        let anomaly_sigmas = filter.config().anomaly_sigmas;
         let start = Vector4::new(pred.x[0], pred.x[1], pred.x[2], prior.mean[3]);
         let start = if self.last.is_some() { start } else { Vector4::zeros() };
         let fix = solve(
@@ -348,7 +377,7 @@ impl Engine {
             rejected,
         );
         if let Ok(f) = &fix {
-            if let Some(w) = clock_row_residual(f, &prior).filter(|w| w.abs() > filter.config().anomaly_sigmas) {
+            if let Some(w) = clock_row_residual(f, &prior).filter(|w| w.abs() > anomaly_sigmas) {
                 tracing::warn!(
                     tow_s = obs.time.tow_s,
                     normalised = w,
@@ -468,12 +497,13 @@ impl Engine {
 }
 
 /// The clock row's normalised residual in the aided fix: (prior - estimate) over
-/// the residual's sigma (prior variance minus the estimate's). None unless the
-/// satellites alone are redundant (five or more): with four, a satellite's fault
-/// and the clock's look alike, and RAIM (detection without exclusion) says so.
+/// the residual's sigma (prior variance minus the estimate's, both under the
+/// estimate's weights). None unless the satellites alone are redundant (five or
+/// more): with four, a satellite's fault and the clock's look alike, and RAIM
+/// (detection without exclusion) says so.
 fn clock_row_residual(fix: &WlsFix, prior: &Prior) -> Option<f64> {
-    let prior_var = 1.0 / prior.info[(3, 3)];
-    let resid_var = prior_var - fix.cov[(3, 3)];
+    let prior_var = prior.clock_var().w_m2;
+    let resid_var = prior_var - fix.cov_w[(3, 3)];
     (prior.rows == 1 && fix.rows.len() >= 5 && resid_var > 1e-9 * prior_var)
         .then(|| (prior.mean[3] - fix.clock_bias_m) / resid_var.sqrt())
 }

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use super::stats::{normal_q_fast, normal_q_inv_fast, normal_q_inv_rough, NORMAL_Q_INV_ROUGH_ERR};
 use crate::check::{ConfigError, Keys};
 use crate::nav::measurement::Row;
-use crate::nav::wls::{Prior, WlsFix, NUNK};
+use crate::nav::wls::{ClockVar, Prior, WlsFix, NUNK};
 use crate::obs::MAX_SV;
 
 /// Rows at most: every satellite and the clock prior.
@@ -130,7 +130,9 @@ pub struct AraimRow {
     /// d(row)/d[east, north, up, clock]: [-los_e, -los_n, -los_u, 1] for a satellite
     /// (los: unit vector receiver to satellite), [0, 0, 0, 1] for the clock.
     pub g_enu: Vector4<f64>,
-    /// For integrity (weights, protection levels) and accuracy (separation sigmas), m.
+    /// The estimate's weight, and the integrity (protection levels) and accuracy
+    /// (separation sigmas, thresholds) sigmas, m.
+    pub sigma_w_m: f64,
     pub sigma_int_m: f64,
     pub sigma_acc_m: f64,
     /// Nominal bias bound, m (0 for the clock row).
@@ -190,7 +192,7 @@ pub fn protection(fix: &WlsFix, prior: Option<&Prior>, cfg: &AraimConfig) -> Res
         .map(|(r, v)| satellite_row(r, &rot, *v, cfg))
         .collect();
     if let Some(p) = prior.filter(|p| p.rows == 1) {
-        rows.push(clock_row((1.0 / p.info[(3, 3)]).sqrt(), p.mean[3] - fix.clock_bias_m));
+        rows.push(clock_row(&p.clock_var(), p.mean[3] - fix.clock_bias_m));
     }
     mhss(&rows, cfg)
 }
@@ -200,6 +202,7 @@ pub fn satellite_row(r: &Row, rot: &Matrix3<f64>, residual_m: f64, cfg: &AraimCo
     let los_enu = rot * r.los;
     AraimRow {
         g_enu: Vector4::new(-los_enu.x, -los_enu.y, -los_enu.z, 1.0),
+        sigma_w_m: r.sigma_w_m,
         sigma_int_m: r.sigma_m,
         sigma_acc_m: r.sigma_acc_m,
         b_nom_m: cfg.b_nom_m,
@@ -208,12 +211,13 @@ pub fn satellite_row(r: &Row, rot: &Matrix3<f64>, residual_m: f64, cfg: &AraimCo
     }
 }
 
-/// The filter's predicted clock as an MHSS row: its sigma and prior - estimate.
-pub fn clock_row(sigma_m: f64, residual_m: f64) -> AraimRow {
+/// The filter's predicted clock as an MHSS row: its variances and prior - estimate.
+pub fn clock_row(var: &ClockVar, residual_m: f64) -> AraimRow {
     AraimRow {
         g_enu: Vector4::new(0.0, 0.0, 0.0, 1.0),
-        sigma_int_m: sigma_m,
-        sigma_acc_m: sigma_m,
+        sigma_w_m: var.w_m2.sqrt(),
+        sigma_int_m: var.int_m2.sqrt(),
+        sigma_acc_m: var.acc_m2.sqrt(),
         b_nom_m: 0.0,
         residual_m,
         kind: RowKind::Clock,
@@ -301,7 +305,12 @@ fn check_rows(rows: &[AraimRow]) -> Result<(), AraimUnavailable> {
         if !(r.g_enu.iter().all(|g| g.is_finite()) && r.residual_m.is_finite()) {
             return Err(AraimUnavailable::BadInput("row or residual not finite"));
         }
-        if !(positive(r.sigma_int_m) && positive(r.sigma_acc_m) && r.b_nom_m.is_finite() && r.b_nom_m >= 0.0) {
+        if !(positive(r.sigma_w_m)
+            && positive(r.sigma_int_m)
+            && positive(r.sigma_acc_m)
+            && r.b_nom_m.is_finite()
+            && r.b_nom_m >= 0.0)
+        {
             return Err(AraimUnavailable::BadInput(
                 "sigma not finite and positive, or bias negative",
             ));
@@ -399,9 +408,12 @@ fn combinations(n: usize, order: usize) -> impl Iterator<Item = u64> {
 }
 
 /// One solution's statistics per axis (east, north, up), ADD notation in the comments.
+/// The ADD weighs with C_int; ours weigh as the reported estimate does
+/// (`sigma_w_m`), so sigma_q^(k) is the sandwich over the integrity sigmas (the
+/// ADD's when the weights are the integrity model's).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Solution {
-    /// sigma_q^(k) = sqrt(cov_k[q, q]), integrity weights.
+    /// sigma_q^(k) = sqrt((S_k C_int S_k')[q, q]).
     sigma_m: Vector3<f64>,
     /// b_q^(k) = sum_i |S_k[q, i]| b_nom_i.
     bias_m: Vector3<f64>,
@@ -414,7 +426,7 @@ struct Solution {
 /// What every subset solution shares: per-row information, weighted rows and S_0.
 struct Geometry<'a> {
     rows: &'a [AraimRow],
-    /// w g g' and w g of each row, w = 1 / sigma_int^2.
+    /// w g g' and w g of each row, w = 1 / sigma_w^2 (the estimate's weights).
     info: ArrayVec<Matrix4<f64>, MAX_ROWS>,
     gw: ArrayVec<Vector4<f64>, MAX_ROWS>,
     /// East, north and up rows of S_0: column i.
@@ -423,8 +435,7 @@ struct Geometry<'a> {
 
 impl<'a> Geometry<'a> {
     fn new(rows: &'a [AraimRow]) -> Option<Self> {
-        let gw: ArrayVec<Vector4<f64>, MAX_ROWS> =
-            rows.iter().map(|r| r.g_enu / (r.sigma_int_m * r.sigma_int_m)).collect();
+        let gw: ArrayVec<Vector4<f64>, MAX_ROWS> = rows.iter().map(|r| r.g_enu / (r.sigma_w_m * r.sigma_w_m)).collect();
         let info: ArrayVec<Matrix4<f64>, MAX_ROWS> =
             rows.iter().zip(&gw).map(|(r, w)| w * r.g_enu.transpose()).collect();
         let cov = covariance(info.iter().sum())?;
@@ -444,6 +455,7 @@ impl<'a> Geometry<'a> {
             .sum();
         let cov = covariance(n)?;
         let (mut bias, mut var_ss, mut dx) = (Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+        let mut var_int = Vector3::zeros();
         for (i, r) in self.rows.iter().enumerate() {
             let s = if kept(i) {
                 enu_gain(&cov, &self.gw[i])
@@ -452,11 +464,12 @@ impl<'a> Geometry<'a> {
             };
             let d = s - self.s0[i];
             bias += s.abs() * r.b_nom_m;
+            var_int += s.component_mul(&s) * (r.sigma_int_m * r.sigma_int_m);
             var_ss += d.component_mul(&d) * (r.sigma_acc_m * r.sigma_acc_m);
             dx += d * r.residual_m;
         }
         Some(Solution {
-            sigma_m: Vector3::new(cov[(0, 0)], cov[(1, 1)], cov[(2, 2)]).map(f64::sqrt),
+            sigma_m: var_int.map(f64::sqrt),
             bias_m: bias,
             sigma_ss_m: var_ss.map(f64::sqrt),
             dx_m: dx,
@@ -610,6 +623,7 @@ mod tests {
         let los = Vector3::new(el.cos() * az.sin(), el.cos() * az.cos(), el.sin());
         AraimRow {
             g_enu: Vector4::new(-los.x, -los.y, -los.z, 1.0),
+            sigma_w_m: SIGMA_M,
             sigma_int_m: SIGMA_M,
             sigma_acc_m: SIGMA_M,
             b_nom_m: 0.75,
@@ -621,6 +635,7 @@ mod tests {
     fn clock_row(sigma_m: f64) -> AraimRow {
         AraimRow {
             g_enu: Vector4::new(0.0, 0.0, 0.0, 1.0),
+            sigma_w_m: sigma_m,
             sigma_int_m: sigma_m,
             sigma_acc_m: sigma_m,
             b_nom_m: 0.0,
@@ -636,12 +651,12 @@ mod tests {
         v
     }
 
-    /// Dense G and W of the rows, W with zero weight on the rows in `removed`.
+    /// Dense G and the estimate's weights W of the rows, zero on the rows in `removed`.
     fn dense(rows: &[AraimRow], removed: &[usize]) -> (DMatrix<f64>, DMatrix<f64>) {
         let g = DMatrix::from_fn(rows.len(), 4, |i, j| rows[i].g_enu[j]);
         let w = DMatrix::from_fn(rows.len(), rows.len(), |i, j| {
             if i == j && !removed.contains(&i) {
-                rows[i].sigma_int_m.powi(-2)
+                rows[i].sigma_w_m.powi(-2)
             } else {
                 0.0
             }
@@ -649,12 +664,17 @@ mod tests {
         (g, w)
     }
 
-    /// S_k = (G' W_k G)^-1 G' W_k and cov_k, written out directly.
+    /// S_k = (G' W_k G)^-1 G' W_k and the bounding covariance S_k C_int S_k',
+    /// written out directly.
     fn dense_solution(rows: &[AraimRow], removed: &[usize]) -> (DMatrix<f64>, DMatrix<f64>) {
         let (g, w) = dense(rows, removed);
-        let cov = (g.transpose() * &w * &g).try_inverse().unwrap();
-        let s = &cov * g.transpose() * w;
-        (s, cov)
+        let s = (g.transpose() * &w * &g).try_inverse().unwrap() * g.transpose() * w;
+        let c_int = DMatrix::from_diagonal(&DVector::from_iterator(
+            rows.len(),
+            rows.iter().map(|r| r.sigma_int_m.powi(2)),
+        ));
+        let cov_int = &s * c_int * s.transpose();
+        (s, cov_int)
     }
 
     /// Residuals (I - G S0) b e_i of a bias b on row i alone.
@@ -782,6 +802,8 @@ mod tests {
         for (i, r) in rows.iter_mut().enumerate() {
             r.sigma_int_m = 0.8 + 0.3 * i as f64;
             r.sigma_acc_m = 0.6 * r.sigma_int_m;
+            // weights of neither model: every statistic is the estimator's sandwich
+            r.sigma_w_m = 0.7 + 0.1 * (i * i) as f64;
         }
         // a measurement y = G x + e, its all-in-view residuals, the separation x_k - x_0
         let (g, _) = dense(&rows, &[]);

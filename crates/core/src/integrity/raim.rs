@@ -196,8 +196,8 @@ impl Raim {
 
 /// RAIM over the fix's rows (and the clock prior, snapshot position model only).
 /// The test weighs the rows by their accuracy sigmas (the nominal errors it must
-/// not alarm on), re-solving from the fix's residuals; the fault-free part of the
-/// protection levels keeps the fix's integrity covariance.
+/// not alarm on, and the estimate's own weights); the fault-free part of the
+/// protection levels is the fix's bounding (integrity) covariance.
 pub fn raim(fix: &WlsFix, prior: Option<&Prior>, tables: &mut RaimTables) -> Integrity {
     let cfg = tables.cfg;
     let clock_row = prior.filter(|p| p.rows == 1);
@@ -214,7 +214,7 @@ pub fn raim(fix: &WlsFix, prior: Option<&Prior>, tables: &mut RaimTables) -> Int
         });
         let clock = clock_row.map(|p| TestRow {
             g: Vector4::new(0.0, 0.0, 0.0, 1.0),
-            sigma_m: (1.0 / p.info[(3, 3)]).sqrt(),
+            sigma_m: p.clock_var().acc_m2.sqrt(),
             resid_m: p.mean[3] - fix.clock_bias_m,
             who: Suspect::Clock,
         });
@@ -255,9 +255,10 @@ pub fn raim(fix: &WlsFix, prior: Option<&Prior>, tables: &mut RaimTables) -> Int
     }
     let threshold = tables.threshold(dof);
     let k_md = tables.k_md;
-    let cov_en: Matrix2<f64> = fix.cov_enu.fixed_view::<2, 2>(0, 0).into_owned();
+    // the fault-free error of the estimate, bounded: the integrity sandwich
+    let cov_en: Matrix2<f64> = fix.cov_int_enu.fixed_view::<2, 2>(0, 0).into_owned();
     let sigma_major = cov_en.symmetric_eigenvalues().max().max(0.0).sqrt();
-    let sigma_up = fix.cov_enu[(2, 2)].max(0.0).sqrt();
+    let sigma_up = fix.cov_int_enu[(2, 2)].max(0.0).sqrt();
     let fault_detected = stat > threshold;
     Integrity::Available(Raim {
         clock_aided: clock_row.is_some(),

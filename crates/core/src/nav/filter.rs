@@ -8,6 +8,12 @@
 //! updates: no allocation and a covariance that stays symmetric and positive
 //! definite.
 //!
+//! One estimate, two covariances (docs/accuracy-and-bounds.md): the gains come
+//! from the error model the estimate weighs with (`solver.model.weights`), and
+//! the same gains carry both the accuracy covariance (`p`: the reported sigmas)
+//! and the integrity bound (`p_int`, which the clock prior hands to the
+//! protection levels), each a Joseph form with its own R.
+//!
 //! Why the eighth state: orbit, atmosphere and multipath errors persist for
 //! minutes, and what they share moves every satellite's pseudorange alike, as a
 //! clock would. Taken as white, a filter averages them away and trusts its clock
@@ -24,8 +30,9 @@ use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::clock::ClockModel;
+use super::measurement::Weights;
 use super::oscillator::Oscillator;
-use super::wls::{Prior, WlsFix};
+use super::wls::{self, ClockVar, Prior, WlsFix};
 use crate::check::{ConfigError, Keys};
 use crate::gnss::constants::C_MPS;
 use crate::gnss::time::GpsTime;
@@ -225,10 +232,13 @@ impl ErrorTreatment {
 pub struct Prediction {
     pub t: GpsTime,
     pub x: State,
+    /// Accuracy covariance and its integrity bound.
     pub p: Cov,
+    pub p_int: Cov,
     /// The clock block [b_s, d_s, b_d, d_d] as the epoch's solve may take it (see
-    /// [`ClockFilter::prior`]).
+    /// [`ClockFilter::prior`]), accuracy and bound.
     pub prior_p: Matrix4<f64>,
+    pub prior_p_int: Matrix4<f64>,
 }
 
 impl Prediction {
@@ -267,17 +277,22 @@ pub struct ClockState {
 pub struct ClockFilter {
     model: ClockModel,
     cfg: FilterConfig,
-    /// State and covariance after the last update, at time `t`.
+    /// Which covariance the gains come from: the model the estimate weighs with.
+    weights: Weights,
+    /// State, accuracy covariance and its integrity bound after the last update,
+    /// at time `t`.
     x: State,
     p: Cov,
+    p_int: Cov,
     t: Option<GpsTime>,
     /// The usual interval between updates, s.
     interval_s: Option<f64>,
     /// Stationary variance of the common-mode error, m^2: the correlated share of
-    /// the last snapshot clock variance.
-    cm_var_m2: f64,
+    /// the last snapshot clock variance (accuracy, bound).
+    cm_var_m2: (f64, f64),
     /// The clock block's covariance from deflated information (see `prior`).
     prior_p: Matrix4<f64>,
+    prior_p_int: Matrix4<f64>,
 }
 
 impl ClockFilter {
@@ -285,12 +300,28 @@ impl ClockFilter {
         ClockFilter {
             model,
             cfg,
+            weights: Weights::Integrity,
             x: State::zeros(),
             p: Cov::identity(),
+            p_int: Cov::identity(),
             t: None,
             interval_s: None,
-            cm_var_m2: 0.0,
+            cm_var_m2: (0.0, 0.0),
             prior_p: Matrix4::identity(),
+            prior_p_int: Matrix4::identity(),
+        }
+    }
+
+    /// The filter of an estimate weighed with `weights` (the solver's).
+    pub fn with_weights(self, weights: Weights) -> Self {
+        ClockFilter { weights, ..self }
+    }
+
+    /// Of an accuracy and an integrity quantity, the one of the weights' model.
+    fn weighed<T>(&self, acc: T, int: T) -> T {
+        match self.weights {
+            Weights::Accuracy => acc,
+            Weights::Integrity => int,
         }
     }
 
@@ -338,28 +369,38 @@ impl ClockFilter {
         let mut x = State::zeros();
         x.fixed_rows_mut::<3>(0).copy_from(&fix.ecef_m);
         x[BD] = fix.clock_bias_m;
+        x[DD] = drift_mps;
+        let (p, cm_acc) = self.initial_cov(&fix.cov, drift_sigma_mps);
+        let (p_int, cm_int) = self.initial_cov(&fix.cov_int, drift_sigma_mps);
+        self.cm_var_m2 = (cm_acc, cm_int);
+        self.prior_p = p.fixed_view::<4, 4>(BS, BS).into_owned();
+        self.prior_p_int = p_int.fixed_view::<4, 4>(BS, BS).into_owned();
+        self.x = x;
+        self.p = p;
+        self.p_int = p_int;
+        self.t = Some(t);
+        self.interval_s = None;
+    }
+
+    /// The covariance a start from a fix of covariance `fix_cov` [x, y, z, c dt]
+    /// gives, and the common-mode error's stationary variance.
+    fn initial_cov(&self, fix_cov: &Matrix4<f64>, drift_sigma_mps: f64) -> (Cov, f64) {
         let mut p = Cov::zeros();
         p.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&fix.cov.fixed_view::<3, 3>(0, 0));
-        let mut det = self.model.deterministic_prior(fix.cov[(3, 3)].max(0.0).sqrt());
+            .copy_from(&fix_cov.fixed_view::<3, 3>(0, 0));
+        let mut det = self.model.deterministic_prior(fix_cov[(3, 3)].max(0.0).sqrt());
         det[(1, 1)] = det[(1, 1)].max(drift_sigma_mps * drift_sigma_mps);
         p.fixed_view_mut::<2, 2>(BD, BD).copy_from(&det);
-        x[DD] = drift_mps;
         // tiny but positive: keeps the covariance definite before the first predict
         p[(BS, BS)] = 1e-6;
         p[(DS, DS)] = 1e-8;
-        self.prior_p = p.fixed_view::<4, 4>(BS, BS).into_owned();
         // the fix's clock error is the receiver clock's estimate error; its correlated
         // share is also (minus) the common-mode error's: cov(b_d, e_cm) = -var(e_cm)
-        let cm_var = self.correlated_share() * fix.cov[(3, 3)].max(0.0);
-        self.cm_var_m2 = cm_var;
+        let cm_var = self.correlated_share() * fix_cov[(3, 3)].max(0.0);
         p[(CM, CM)] = cm_var.max(UNUSED_STATE_VAR_M2);
         p[(BD, CM)] = -cm_var;
         p[(CM, BD)] = -cm_var;
-        self.x = x;
-        self.p = p;
-        self.t = Some(t);
-        self.interval_s = None;
+        (p, cm_var)
     }
 
     /// Predict from the last update to `t` (one step over the whole interval: across
@@ -385,23 +426,37 @@ impl ClockFilter {
             _ => 1.0,
         };
         f[(CM, CM)] = phi;
-        q[(CM, CM)] = (1.0 - phi * phi) * self.cm_var_m2;
         if self.cfg.position_model == PositionModel::RandomWalk {
             let v = self.cfg.random_walk_m_per_sqrt_s.powi(2) * dt;
             q.fixed_view_mut::<3, 3>(0, 0)
                 .copy_from(&(nalgebra::Matrix3::identity() * v));
         }
-        let mut p = f * self.p * f.transpose() + q;
-        if self.cfg.position_model == PositionModel::Snapshot {
-            forget_position(&mut p);
-        }
-        let (f4, q4) = (f.fixed_view::<4, 4>(BS, BS), q.fixed_view::<4, 4>(BS, BS));
-        let prior_p = f4 * self.prior_p * f4.transpose() + q4;
+        // the bound takes the same process noise but the common mode's bounding variance
+        let with_cm = |cm_var: f64| {
+            let mut q = q;
+            q[(CM, CM)] = (1.0 - phi * phi) * cm_var;
+            q
+        };
+        let propagate = |p: &Cov, q: &Cov| {
+            let mut p = f * p * f.transpose() + q;
+            if self.cfg.position_model == PositionModel::Snapshot {
+                forget_position(&mut p);
+            }
+            symmetric(p)
+        };
+        let (q_acc, q_int) = (with_cm(self.cm_var_m2.0), with_cm(self.cm_var_m2.1));
+        let f4 = f.fixed_view::<4, 4>(BS, BS);
+        let propagate4 = |p: &Matrix4<f64>, q: &Cov| {
+            let p = f4 * p * f4.transpose() + q.fixed_view::<4, 4>(BS, BS);
+            (p + p.transpose()) * 0.5
+        };
         Some(Prediction {
             t: *t,
             x: f * self.x,
-            p: symmetric(p),
-            prior_p: (prior_p + prior_p.transpose()) * 0.5,
+            p: propagate(&self.p, &q_acc),
+            p_int: propagate(&self.p_int, &q_int),
+            prior_p: propagate4(&self.prior_p, &q_acc),
+            prior_p_int: propagate4(&self.prior_p_int, &q_int),
         })
     }
 
@@ -419,30 +474,41 @@ impl ClockFilter {
     /// conservative (measured: TCXO-aided availability 99.6% with the common-mode
     /// variance, 97.1% deflated, 96.9% snapshot).
     pub fn prior(&self, pred: &Prediction) -> Prior {
-        let (clock_m, mut var) = pred.clock_m();
+        let (clock_m, mut acc_m2) = pred.clock_m();
+        let mut int_m2 = combination(&pred.x, &pred.p_int, &[BS, BD]).1;
         if matches!(self.errors(), ErrorTreatment::CommonMode { .. }) {
-            var = total_clock_var(&pred.prior_p);
+            acc_m2 = total_clock_var(&pred.prior_p);
+            int_m2 = total_clock_var(&pred.prior_p_int);
         }
+        let var = ClockVar {
+            w_m2: self.weighed(acc_m2, int_m2),
+            acc_m2,
+            int_m2,
+        };
         if self.cfg.position_model == PositionModel::Snapshot {
             return Prior::clock(clock_m, var);
         }
         // covariance of [x, y, z, b_s + b_d] from the 7-state
         let m = measurement_map();
-        let cov4 = m * pred.p * m.transpose();
-        let info = cov4.try_inverse().unwrap_or_else(|| {
-            let mut only_clock = nalgebra::Matrix4::zeros();
-            only_clock[(3, 3)] = 1.0 / var;
-            only_clock
-        });
+        let map = |p: &Cov| m * p * m.transpose();
+        let Some(info) = map(self.weighed(&pred.p, &pred.p_int)).try_inverse() else {
+            return Prior::clock(clock_m, var);
+        };
         let mean = Vector4::new(pred.x[0], pred.x[1], pred.x[2], clock_m);
-        Prior { mean, info, rows: 4 }
+        Prior {
+            mean,
+            info,
+            cov_acc: map(&pred.p),
+            cov_int: map(&pred.p_int),
+            rows: 4,
+        }
     }
 
     /// Update with the epoch's clock-aided fix: each satellite row in turn, scalar
     /// Joseph form, linearised at the fix.
     pub fn update(&mut self, pred: &Prediction, fix: &WlsFix) {
         let mut x = pred.x;
-        let mut p = pred.p;
+        let (mut p, mut p_int) = (pred.p, pred.p_int);
         if self.cfg.position_model == PositionModel::Snapshot {
             // unknown position: linearise at the fix, its prior variance "infinite"
             x.fixed_rows_mut::<3>(0).copy_from(&fix.ecef_m);
@@ -451,10 +517,15 @@ impl ClockFilter {
         let dt = pred.t.diff_s(&self.t.unwrap_or(pred.t)).max(1e-3);
         let (r_scale, h_cm) = errors.row_weighting(dt);
         self.prior_p = pred.prior_p;
-        if let Some(v) = snapshot_clock_var_m2(fix) {
-            self.cm_var_m2 = self.correlated_share() * v;
-            let deflated = v * (1.0 + 2.0 * self.cfg.error_correlation_s / dt);
-            self.prior_p = deflated_update(&pred.prior_p, deflated);
+        self.prior_p_int = pred.prior_p_int;
+        if let Some(v) = snapshot_clock_var(fix) {
+            let share = self.correlated_share();
+            self.cm_var_m2 = (share * v.acc_m2, share * v.int_m2);
+            let d = 1.0 + 2.0 * self.cfg.error_correlation_s / dt;
+            let (acc, int) = (&pred.prior_p, &pred.prior_p_int);
+            let gain = gain(self.weighed(acc, int), &CLOCK_ROW, v.w_m2 * d);
+            self.prior_p = joseph(acc, &gain, &CLOCK_ROW, v.acc_m2 * d);
+            self.prior_p_int = joseph(int, &gain, &CLOCK_ROW, v.int_m2 * d);
         }
         for (row, resid) in fix.rows.iter().zip(&fix.residuals_m) {
             let mut h = State::zeros();
@@ -469,13 +540,10 @@ impl ClockFilter {
                 .copy_from(&(fix.ecef_m - x.fixed_rows::<3>(0)));
             to_fix[BD] = fix.clock_bias_m - (x[BS] + x[BD] + h[CM] * x[CM]);
             let y = resid + h.dot(&to_fix);
-            let r = row.sigma_m * row.sigma_m * r_scale;
-            let ph = p * h;
-            let s = h.dot(&ph) + r;
-            let k = ph / s;
+            let k = gain(self.weighed(&p, &p_int), &h, row.sigma_w_m.powi(2) * r_scale);
             x += k * y;
-            let i_kh = Cov::identity() - k * h.transpose();
-            p = symmetric(i_kh * p * i_kh.transpose() + k * k.transpose() * r);
+            p = joseph(&p, &k, &h, row.sigma_acc_m.powi(2) * r_scale);
+            p_int = joseph(&p_int, &k, &h, row.sigma_m.powi(2) * r_scale);
         }
         self.interval_s = Some(pred.t.diff_s(&self.t.unwrap_or(pred.t)))
             .filter(|d| *d > 0.0)
@@ -486,6 +554,7 @@ impl ClockFilter {
         }
         self.x = x;
         self.p = p;
+        self.p_int = p_int;
         self.t = Some(pred.t);
     }
 
@@ -507,13 +576,30 @@ impl ClockFilter {
         self.t
     }
 
-    /// Covariance after the last update (tests check it stays definite).
+    /// Accuracy covariance after the last update (tests check it stays definite).
     pub fn covariance(&self) -> &Cov {
         &self.p
     }
 
+    /// Its integrity bound after the last update.
+    pub fn covariance_int(&self) -> &Cov {
+        &self.p_int
+    }
+
     pub fn state(&self) -> &State {
         &self.x
+    }
+}
+
+impl ClockState {
+    /// As reported: the sigmas scaled by the learnt accuracy factor.
+    pub fn with_reported_scale(self, scale: f64) -> ClockState {
+        ClockState {
+            bias_sigma_m: self.bias_sigma_m * scale,
+            drift_sigma_mps: self.drift_sigma_mps * scale,
+            predicted_sigma_m: self.predicted_sigma_m * scale,
+            ..self
+        }
     }
 }
 
@@ -555,29 +641,50 @@ fn total_clock_var(p: &Matrix4<f64>) -> f64 {
     p[(0, 0)] + p[(2, 2)] + 2.0 * p[(0, 2)]
 }
 
-/// The clock block updated with a scalar measurement of b_s + b_d of variance r
-/// (Joseph form): what the epoch's rows give the clock with the position unknown.
-fn deflated_update(p: &Matrix4<f64>, r_m2: f64) -> Matrix4<f64> {
-    let h = Vector4::new(1.0, 0.0, 1.0, 0.0);
+/// What the epoch's rows give the clock block with the position unknown: a
+/// scalar measurement of b_s + b_d ([b_s, d_s, b_d, d_d]).
+const CLOCK_ROW: Vector4<f64> = Vector4::new(1.0, 0.0, 1.0, 0.0);
+
+/// The Kalman gain of a scalar measurement `h` of variance `r` on covariance `p`.
+fn gain<const N: usize>(p: &SMatrix<f64, N, N>, h: &SVector<f64, N>, r: f64) -> SVector<f64, N> {
     let ph = p * h;
-    let k = ph / (h.dot(&ph) + r_m2);
-    let i_kh = Matrix4::identity() - k * h.transpose();
-    let p = i_kh * p * i_kh.transpose() + k * k.transpose() * r_m2;
-    (p + p.transpose()) * 0.5
+    ph / (h.dot(&ph) + r)
 }
 
-/// The clock variance of the epoch's satellites alone (snapshot weights), m^2:
-/// the scale of the common mode their errors can have. None with fewer than four.
-fn snapshot_clock_var_m2(fix: &WlsFix) -> Option<f64> {
-    let n: Matrix4<f64> = fix
-        .rows
-        .iter()
-        .map(|r| {
-            let g = Vector4::new(-r.los.x, -r.los.y, -r.los.z, 1.0);
-            g * g.transpose() / (r.sigma_m * r.sigma_m)
-        })
-        .sum();
-    n.try_inverse().map(|c| c[(3, 3)]).filter(|v| v.is_finite() && *v > 0.0)
+/// Joseph-form covariance of a scalar update with gain `k` (any gain: optimal
+/// for the weights' model, or another model's covariance carried through it),
+/// (I - k h') P (I - k h')' + k r k', as a rank-two update: O(n^2), no matrix
+/// product.
+fn joseph<const N: usize>(
+    p: &SMatrix<f64, N, N>,
+    k: &SVector<f64, N>,
+    h: &SVector<f64, N>,
+    r: f64,
+) -> SMatrix<f64, N, N> {
+    let ph = p * h;
+    let mut out = p - k * ph.transpose() - ph * k.transpose() + k * k.transpose() * (h.dot(&ph) + r);
+    // exact symmetry: the three terms are each other's transposes only to rounding
+    for i in 0..N {
+        for j in 0..i {
+            let v = 0.5 * (out[(i, j)] + out[(j, i)]);
+            out[(i, j)] = v;
+            out[(j, i)] = v;
+        }
+    }
+    out
+}
+
+/// The clock variances of the epoch's satellites alone: the scale of the common
+/// mode their errors can have. None with fewer than four.
+fn snapshot_clock_var(fix: &WlsFix) -> Option<ClockVar> {
+    wls::snapshot_clock_var(fix.rows.iter().map(|r| {
+        (
+            Vector4::new(-r.los.x, -r.los.y, -r.los.z, 1.0),
+            r.sigma_w_m,
+            r.sigma_acc_m,
+            r.sigma_m,
+        )
+    }))
 }
 
 /// Snapshot mode: nothing is known of position before the satellites speak.

@@ -10,6 +10,7 @@ use crate::gnss::corrections::{KlobucharParams, MopsZenith};
 use crate::gnss::ephemeris::{EphemerisIssue, NavStore, SatState};
 use crate::gnss::geodesy::{EnuFrame, Lla};
 use crate::gnss::time::{day_of_year, GpsTime};
+use crate::nav::noise::LearningConfig;
 use crate::obs::SatObs;
 
 /// Pseudoranges outside this window are not GPS signals (geometric range is
@@ -113,6 +114,18 @@ impl ErrorModel {
     }
 }
 
+/// Which error model weighs the estimate; both covariances are reported, each the
+/// sandwich of that estimator (docs/accuracy-and-bounds.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Weights {
+    /// The accuracy model's sigmas.
+    Accuracy,
+    /// The integrity model's sigmas: its elevation shape (DO-229's ionosphere)
+    /// estimates better on every recording we have (vertical RMS 2-11% lower).
+    Integrity,
+}
+
 /// Settings of the measurement model.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -128,6 +141,10 @@ pub struct ModelConfig {
     /// geomagnetic latitude) by this, m (times the obliquity): for a known
     /// environment, e.g. a simulation's configured residual.
     pub sigma_iono_vert_m: Option<f64>,
+    /// The error model whose sigmas weigh the estimate.
+    pub weights: Weights,
+    /// The reported accuracy sigmas' scale learnt from the fixes' residuals.
+    pub learning: LearningConfig,
 }
 
 impl Default for ModelConfig {
@@ -140,6 +157,8 @@ impl Default for ModelConfig {
             sigma_iono_uncorrected_vert_m: 10.0,
             iono_fallback: true,
             sigma_iono_vert_m: None,
+            weights: Weights::Integrity,
+            learning: LearningConfig::default(),
         }
     }
 }
@@ -167,6 +186,7 @@ impl ModelConfig {
             // 0: no ionospheric residual (a simulation, or a dual-frequency user)
             k.within("sigma_iono_vert_m", v, 0.0, 100.0, "must be within 0..100 m")?;
         }
+        self.learning.validate(&k.key("learning"))?;
         self.error.validate(&k.key("error"))
     }
 }
@@ -269,6 +289,8 @@ pub struct Row {
     /// Integrity and accuracy sigmas (see [`Atmosphere`]), m.
     pub sigma_m: f64,
     pub sigma_acc_m: f64,
+    /// The sigma the estimate weighs the row with (one of the two), m.
+    pub sigma_w_m: f64,
     pub az_rad: f64,
     pub el_rad: f64,
     pub iono_m: f64,
@@ -293,10 +315,13 @@ pub struct Atmosphere {
     pub el_rad: f64,
     pub iono_m: f64,
     pub tropo_m: f64,
-    /// Integrity sigma (an overbound: protection levels, weights) ...
+    /// Integrity sigma (an overbound: protection levels) ...
     pub sigma_m: f64,
-    /// ... and accuracy sigma (the nominal error: fault detection), m.
+    /// ... and accuracy sigma (the nominal error: reported sigmas, fault
+    /// detection), m ...
     pub sigma_acc_m: f64,
+    /// ... and the one the estimate weighs with ([`Weights`]), m.
+    pub sigma_w_m: f64,
 }
 
 /// Direction, corrections and sigma of one measurement seen from `rx`; the mask applies.
@@ -311,14 +336,13 @@ pub fn atmosphere(
     let user_m = |el: f64| cfg.error.sigma_user_m(el, p.cno_dbhz).max(p.pr_sigma_m.unwrap_or(0.0));
     if !rx.is_placed() {
         let el = std::f64::consts::FRAC_PI_2;
-        return Ok(Atmosphere {
-            az_rad: 0.0,
-            el_rad: el,
-            iono_m: 0.0,
-            tropo_m: 0.0,
-            sigma_m: sigma_ura_m.hypot(user_m(el)),
-            sigma_acc_m: sigma_ure_m.hypot(user_m(el)),
-        });
+        return Ok(Atmosphere::new(
+            (0.0, el),
+            (0.0, 0.0),
+            sigma_ura_m.hypot(user_m(el)),
+            sigma_ure_m.hypot(user_m(el)),
+            cfg.weights,
+        ));
     }
     let (az, el) = rx.enu.az_el(&p.sat.pos_ecef_m);
     if el < cfg.elevation_mask_deg.to_radians() {
@@ -345,15 +369,39 @@ pub fn atmosphere(
     let common2 = tropo.sigma_m.powi(2) + user_m(el).powi(2);
     let sigma_m = (sigma_ura_m.powi(2) + sigma_iono_m.powi(2) + common2).sqrt();
     let sigma_acc_m = (sigma_ure_m.powi(2) + sigma_iono_acc_m.powi(2) + common2).sqrt();
-    Ok(Atmosphere {
-        az_rad: az,
-        el_rad: el,
-        iono_m,
-        tropo_m: tropo.delay_m,
+    Ok(Atmosphere::new(
+        (az, el),
+        (iono_m, tropo.delay_m),
         sigma_m,
-        // the nominal error never above its overbound
-        sigma_acc_m: sigma_acc_m.min(sigma_m),
-    })
+        sigma_acc_m,
+        cfg.weights,
+    ))
+}
+
+impl Atmosphere {
+    /// From direction (az, el), delays (iono, tropo) and the two sigmas: the
+    /// nominal error never above its overbound.
+    fn new(
+        (az_rad, el_rad): (f64, f64),
+        (iono_m, tropo_m): (f64, f64),
+        sigma_m: f64,
+        sigma_acc_m: f64,
+        weights: Weights,
+    ) -> Atmosphere {
+        let sigma_acc_m = sigma_acc_m.min(sigma_m);
+        Atmosphere {
+            az_rad,
+            el_rad,
+            iono_m,
+            tropo_m,
+            sigma_m,
+            sigma_acc_m,
+            sigma_w_m: match weights {
+                Weights::Accuracy => sigma_acc_m,
+                Weights::Integrity => sigma_m,
+            },
+        }
+    }
 }
 
 /// Linearise one prepared measurement about the receiver position.
@@ -365,6 +413,7 @@ pub fn linearise(p: &Prepared, rx_ecef_m: &Vector3<f64>, a: &Atmosphere) -> Row 
         prefit_m: p.pseudorange_m + C_MPS * p.sat.clock_s - range_m - a.iono_m - a.tropo_m,
         sigma_m: a.sigma_m,
         sigma_acc_m: a.sigma_acc_m,
+        sigma_w_m: a.sigma_w_m,
         az_rad: a.az_rad,
         el_rad: a.el_rad,
         iono_m: a.iono_m,

@@ -1,5 +1,11 @@
 //! Snapshot weighted least squares: position and receiver clock from one epoch's
 //! pseudoranges, by Gauss-Newton on static-size normal equations (no allocation).
+//!
+//! One estimate, two covariances (docs/accuracy-and-bounds.md): the rows are
+//! weighed with one error model's sigmas (`solver.model.weights`); the accuracy
+//! covariance `cov` (what is reported) and the bounding covariance `cov_int`
+//! (what protection levels use) are that estimator's sandwiches S C S^T over the
+//! accuracy and the integrity sigmas.
 
 use arrayvec::ArrayVec;
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
@@ -46,10 +52,18 @@ pub struct Dop {
 pub struct WlsFix {
     pub ecef_m: Vector3<f64>,
     pub clock_bias_m: f64,
-    /// Weighted covariance of [x, y, z, c dt] (ECEF, m^2).
+    /// The estimator's own covariance of [x, y, z, c dt] under its weights
+    /// (ECEF, m^2): (G' W G + I_p)^-1.
+    pub cov_w: Matrix4<f64>,
+    /// Accuracy covariance of [x, y, z, c dt] (ECEF, m^2): S C_acc S^T, what the
+    /// reported sigmas say.
     pub cov: Matrix4<f64>,
-    /// Position covariance rotated to east-north-up, m^2.
+    /// Its position block rotated to east-north-up, m^2.
     pub cov_enu: Matrix3<f64>,
+    /// Bounding covariance of the same estimate (ECEF, m^2): S C_int S^T, the
+    /// integrity sigmas through the accuracy-weighted estimator.
+    pub cov_int: Matrix4<f64>,
+    pub cov_int_enu: Matrix3<f64>,
     pub dop: Dop,
     pub iterations: usize,
     /// Final linearisation rows of the used satellites, with post-fit residuals.
@@ -58,10 +72,6 @@ pub struct WlsFix {
     pub receiver: Receiver,
     /// Solved with a prior (the filter's predicted clock).
     pub clock_aided: bool,
-    /// The satellites' own information about [x, y, z, c dt] at the answer, and its
-    /// information vector (the prior left out): what the filter's update uses.
-    pub sat_info: Matrix4<f64>,
-    pub sat_info_vec: Vector4<f64>,
 }
 
 /// The satellites of one epoch: each used row, or why a satellite was left out.
@@ -82,22 +92,81 @@ pub struct WlsConfig<'a> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Prior {
     pub mean: Vector4<f64>,
+    /// Information under the estimate's weights: the prior's weight.
     pub info: Matrix4<f64>,
+    /// Accuracy and bounding covariances of the mean (zero where nothing is
+    /// known), m^2.
+    pub cov_acc: Matrix4<f64>,
+    pub cov_int: Matrix4<f64>,
     /// How many independent rows it adds (1 for the clock alone, 4 with position).
     pub rows: usize,
 }
 
 impl Prior {
-    /// The clock alone: value (m) and variance (m^2).
-    pub fn clock(clock_m: f64, variance_m2: f64) -> Prior {
-        let mut info = Matrix4::zeros();
-        info[(3, 3)] = 1.0 / variance_m2;
+    /// The clock alone: value (m) and variances (m^2).
+    pub fn clock(clock_m: f64, var: ClockVar) -> Prior {
+        let only_clock = |v: f64| {
+            let mut m = Matrix4::zeros();
+            m[(3, 3)] = v;
+            m
+        };
         Prior {
             mean: Vector4::new(0.0, 0.0, 0.0, clock_m),
-            info,
+            info: only_clock(1.0 / var.w_m2),
+            cov_acc: only_clock(var.acc_m2),
+            cov_int: only_clock(var.int_m2.max(var.acc_m2)),
             rows: 1,
         }
     }
+
+    /// The clock's variances, m^2.
+    pub fn clock_var(&self) -> ClockVar {
+        ClockVar {
+            w_m2: 1.0 / self.info[(3, 3)],
+            acc_m2: self.cov_acc[(3, 3)],
+            int_m2: self.cov_int[(3, 3)],
+        }
+    }
+}
+
+/// A clock estimate's variances: under the estimate's weights, accuracy and bound, m^2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClockVar {
+    pub w_m2: f64,
+    pub acc_m2: f64,
+    pub int_m2: f64,
+}
+
+/// The clock variances of a snapshot solve from rows (design row, weight sigma,
+/// accuracy sigma, integrity sigma): the estimate's own and its sandwiches.
+/// None when the rows do not determine the clock.
+pub fn snapshot_clock_var(rows: impl Iterator<Item = (Vector4<f64>, f64, f64, f64)>) -> Option<ClockVar> {
+    let (mut n, mut m_acc, mut m_int) = (Matrix4::zeros(), Matrix4::zeros(), Matrix4::zeros());
+    for (g, sigma_w_m, sigma_acc_m, sigma_int_m) in rows {
+        let w = 1.0 / (sigma_w_m * sigma_w_m);
+        let ggt = g * g.transpose() * (w * w);
+        n += g * g.transpose() * w;
+        m_acc += ggt * (sigma_acc_m * sigma_acc_m);
+        m_int += ggt * (sigma_int_m * sigma_int_m);
+    }
+    let c = n.try_inverse()?;
+    let var = ClockVar {
+        w_m2: c[(3, 3)],
+        acc_m2: (c * m_acc * c)[(3, 3)],
+        int_m2: (c * m_int * c)[(3, 3)],
+    };
+    let ok = [var.w_m2, var.acc_m2, var.int_m2]
+        .iter()
+        .all(|v| v.is_finite() && *v > 0.0);
+    ok.then_some(ClockVar {
+        int_m2: var.int_m2.max(var.acc_m2),
+        ..var
+    })
+}
+
+/// A row's weight in the estimate.
+fn weight(r: &Row) -> f64 {
+    1.0 / (r.sigma_w_m * r.sigma_w_m)
 }
 
 /// Gauss-Newton iteration from `start` = [x, y, z, c dt] (geocentre when unknown),
@@ -240,7 +309,7 @@ fn normal_equations(rows: &[Row], clock_m: f64) -> (Matrix4<f64>, Vector4<f64>) 
     let mut b = Vector4::zeros();
     for r in rows {
         let g = design_row(r);
-        let w = 1.0 / (r.sigma_m * r.sigma_m);
+        let w = weight(r);
         n += g * g.transpose() * w;
         b += g * (w * (r.prefit_m - clock_m));
     }
@@ -311,32 +380,65 @@ impl Solved {
         if dop.gdop.is_nan() || dop.gdop > cfg.max_gdop {
             return Err(NoFix::PoorGeometry(dop.gdop, cfg.max_gdop));
         }
-        // what the satellites alone say, in information form, linearised at the answer
-        let mut sat_info = Matrix4::zeros();
-        let mut sat_info_vec = Vector4::zeros();
-        for (r, v) in rows.iter().zip(&residuals_m) {
-            let g = design_row(r);
-            let w = 1.0 / (r.sigma_m * r.sigma_m);
-            sat_info += g * g.transpose() * w;
-            sat_info_vec += g * (w * v);
-        }
-        sat_info_vec += sat_info * x;
+        let cov_acc = sandwich(&cov, &rows, |r| r.sigma_acc_m, prior.map(|p| (&p.info, &p.cov_acc)));
+        let cov_int = sandwich(&cov, &rows, |r| r.sigma_m, prior.map(|p| (&p.info, &p.cov_int)));
         let rot = receiver.enu.rot;
+        let enu = |c: &Matrix4<f64>| rot * c.fixed_view::<3, 3>(0, 0) * rot.transpose();
         Ok(WlsFix {
             ecef_m: x.xyz(),
             clock_bias_m: x[3],
-            cov,
-            cov_enu: rot * cov.fixed_view::<3, 3>(0, 0) * rot.transpose(),
+            cov_w: cov,
+            cov: cov_acc,
+            cov_enu: enu(&cov_acc),
+            cov_int,
+            cov_int_enu: enu(&cov_int),
             dop,
             iterations,
             rows,
             residuals_m,
             receiver,
             clock_aided: prior.is_some(),
-            sat_info,
-            sat_info_vec,
         })
     }
+}
+
+impl WlsFix {
+    /// The fix as reported: the accuracy covariance and sigmas scaled by the
+    /// learnt factor ([`super::noise::NoiseScale`]); the estimate, the weights'
+    /// relative sizes and the bounding covariance unchanged.
+    pub fn with_reported_scale(mut self, scale: f64) -> WlsFix {
+        let var = scale * scale;
+        self.cov *= var;
+        self.cov_enu *= var;
+        for r in &mut self.rows {
+            r.sigma_acc_m *= scale;
+        }
+        self
+    }
+}
+
+/// The covariance of the estimate x = N^-1 (G' W y + I_p mu) under an error
+/// model (`sigma_of` each row, the prior's covariance C_p):
+/// N^-1 (sum w^2 sigma^2 g g' + I_p C_p I_p) N^-1, the prior's error independent
+/// of this epoch's (docs/accuracy-and-bounds.md).
+fn sandwich(
+    cov: &Matrix4<f64>,
+    rows: &[Row],
+    sigma_of: impl Fn(&Row) -> f64,
+    prior: Option<(&Matrix4<f64>, &Matrix4<f64>)>,
+) -> Matrix4<f64> {
+    let mut middle: Matrix4<f64> = rows
+        .iter()
+        .map(|r| {
+            let g = design_row(r) * weight(r);
+            g * g.transpose() * sigma_of(r).powi(2)
+        })
+        .sum();
+    if let Some((info, c_p)) = prior {
+        middle += info * c_p * info;
+    }
+    let c = cov * middle * cov;
+    (c + c.transpose()) * 0.5
 }
 
 impl WlsFix {
@@ -363,7 +465,7 @@ impl WlsFix {
         let (mut n, mut b) = (Matrix4::zeros(), Vector4::zeros());
         for (r, v) in rows.iter().zip(&resid) {
             let g = design_row(r);
-            let w = 1.0 / (r.sigma_m * r.sigma_m);
+            let w = weight(r);
             n += g * g.transpose() * w;
             b += g * (w * v);
         }
@@ -394,7 +496,7 @@ impl WlsFix {
 /// satellite variance.
 fn dops(rows: &[Row], cov: &Matrix4<f64>, receiver: &Receiver, aided: bool) -> Option<Dop> {
     let q = if aided {
-        let mean_var = rows.iter().map(|r| r.sigma_m * r.sigma_m).sum::<f64>() / rows.len().max(1) as f64;
+        let mean_var = rows.iter().map(|r| r.sigma_w_m * r.sigma_w_m).sum::<f64>() / rows.len().max(1) as f64;
         cov / mean_var
     } else {
         let mut g = Matrix4::zeros();
@@ -413,4 +515,80 @@ fn dops(rows: &[Row], cov: &Matrix4<f64>, receiver: &Receiver, aided: bool) -> O
         vdop: q_enu[(2, 2)].sqrt(),
         tdop: q[(3, 3)].sqrt(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A row from azimuth/elevation (ENU at the equator, lon 0: x up, y east, z
+    /// north) with its three sigmas.
+    fn row(az_deg: f64, el_deg: f64, sigma_m: f64, sigma_acc_m: f64, sigma_w_m: f64) -> Row {
+        let (az, el) = (az_deg.to_radians(), el_deg.to_radians());
+        Row {
+            prn: 1,
+            los: Vector3::new(el.sin(), el.cos() * az.sin(), el.cos() * az.cos()),
+            prefit_m: 0.0,
+            sigma_m,
+            sigma_acc_m,
+            sigma_w_m,
+            az_rad: az,
+            el_rad: el,
+            iono_m: 0.0,
+            tropo_m: 0.0,
+        }
+    }
+
+    fn sky(weigh: impl Fn(f64, f64) -> f64) -> Vec<Row> {
+        [
+            (0.0, 80.0),
+            (60.0, 30.0),
+            (140.0, 15.0),
+            (220.0, 45.0),
+            (300.0, 10.0),
+            (30.0, 55.0),
+        ]
+        .iter()
+        .map(|&(az, el): &(f64, f64)| {
+            let int = 1.0 + 3.0 / el.to_radians().sin();
+            let acc = 0.4 * int;
+            row(az, el, int, acc, weigh(acc, int))
+        })
+        .collect()
+    }
+
+    fn normal_cov(rows: &[Row]) -> Matrix4<f64> {
+        normal_equations(rows, 0.0).0.try_inverse().unwrap()
+    }
+
+    #[test]
+    fn the_sandwich_of_the_weights_own_model_is_the_normal_covariance() {
+        for (rows, own) in [
+            (sky(|_, int| int), (|r: &Row| r.sigma_m) as fn(&Row) -> f64),
+            (sky(|acc, _| acc), |r: &Row| r.sigma_acc_m),
+        ] {
+            let cov = normal_cov(&rows);
+            let s = sandwich(&cov, &rows, own, None);
+            assert!((s - cov).abs().max() < 1e-9 * cov.abs().max());
+        }
+    }
+
+    #[test]
+    fn the_bound_is_above_the_accuracy_covariance_for_any_weights() {
+        // weights of neither model
+        let rows = sky(|acc, int| 0.5 * (acc + int) * (1.0 + acc).sqrt());
+        let cov = normal_cov(&rows);
+        let acc = sandwich(&cov, &rows, |r| r.sigma_acc_m, None);
+        let int = sandwich(&cov, &rows, |r| r.sigma_m, None);
+        assert!((int - acc).symmetric_eigen().eigenvalues.min() > 0.0);
+        // the snapshot clock variances are the same sandwiches' clock terms
+        let v = snapshot_clock_var(
+            rows.iter()
+                .map(|r| (design_row(r), r.sigma_w_m, r.sigma_acc_m, r.sigma_m)),
+        )
+        .unwrap();
+        assert!((v.w_m2 - cov[(3, 3)]).abs() < 1e-9 * v.w_m2);
+        assert!((v.acc_m2 - acc[(3, 3)]).abs() < 1e-9 * v.acc_m2);
+        assert!((v.int_m2 - int[(3, 3)]).abs() < 1e-9 * v.int_m2);
+    }
 }

@@ -85,12 +85,13 @@ pub fn single_fault_bias(fix: &WlsFix, prn: u8) -> Option<Bias> {
     let i = fix.rows.iter().position(|r| r.prn == prn)?;
     let row = &fix.rows[i];
     let g = Vector4::new(-row.los.x, -row.los.y, -row.los.z, 1.0);
-    let share = 1.0 - g.dot(&(fix.cov * g)) / (row.sigma_m * row.sigma_m);
+    // the residual's share under the estimate's own weights; the sigma the accuracy model's
+    let share = 1.0 - g.dot(&(fix.cov_w * g)) / (row.sigma_w_m * row.sigma_w_m);
     // below this the residual says nothing of the satellite's own error
     (share > 1e-6).then(|| Bias {
         prn,
         bias_m: fix.residuals_m[i] / share,
-        sigma_m: row.sigma_m / share.sqrt(),
+        sigma_m: row.sigma_acc_m / share.sqrt(),
     })
 }
 
