@@ -115,15 +115,29 @@ fn ranges(e: &GpsEphemeris) -> [(&'static str, f64, f64, f64); 23] {
 
 const WEEK_S_F: f64 = super::constants::WEEK_S;
 
-/// Satellite position (ECEF at the transmit instant) and clock offset.
+/// Satellite position and velocity (ECEF at the transmit instant), clock offset and drift.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SatState {
     /// Antenna phase centre position in the ECEF frame of the transmit time, m.
     pub pos_ecef_m: Vector3<f64>,
+    /// Velocity in the same (rotating) frame: the time derivative of `pos_ecef_m`, m/s.
+    pub vel_ecef_mps: Vector3<f64>,
     /// Satellite clock offset dt_sv, s, relativistic term included and TGD removed
     /// (the L1 C/A single-frequency user correction, IS-GPS-200 20.3.3.3.3.2).
     pub clock_s: f64,
+    /// d(dt_sv)/dt, s/s: af1 + 2 af2 (t - toc) + the relativistic term's rate.
+    pub clock_drift_s_per_s: f64,
     pub ura_m: f64,
+}
+
+/// Position, velocity and the anomaly of one orbit evaluation.
+#[derive(Debug, Clone, Copy)]
+struct Orbit {
+    pos_ecef_m: Vector3<f64>,
+    vel_ecef_mps: Vector3<f64>,
+    e_anom: f64,
+    /// dE/dt, rad/s.
+    e_dot_radps: f64,
 }
 
 /// Kepler's equation tolerance (docs/measurement-model.md: iterate to 1e-12 rad).
@@ -205,6 +219,20 @@ impl GpsEphemeris {
         self.clock_poly_s(t) + rel - self.tgd_s
     }
 
+    /// Clock drift, s/s: the polynomial's derivative plus that of the relativistic
+    /// term, d(F e sqrt(A) sin E)/dt = F e sqrt(A) cos E dE/dt.
+    fn clock_drift_with_anomaly(&self, t: &GpsTime, e_anom: f64, e_dot_radps: f64) -> f64 {
+        let dt = wrap_week(t.diff_s(&self.toc()));
+        let rel = F_REL_S_PER_SQRT_M * self.e * self.sqrt_a_sqrtm * e_anom.cos() * e_dot_radps;
+        self.af1_s_per_s + 2.0 * self.af2_s_per_s2 * dt + rel
+    }
+
+    /// Clock drift at GPS time `t`, s/s (see [`SatState::clock_drift_s_per_s`]).
+    pub fn clock_drift_s_per_s(&self, t: &GpsTime) -> f64 {
+        let o = self.orbit(t);
+        self.clock_drift_with_anomaly(t, o.e_anom, o.e_dot_radps)
+    }
+
     /// The af0/af1/af2 polynomial alone, s.
     pub fn clock_poly_s(&self, t: &GpsTime) -> f64 {
         let dt = wrap_week(t.diff_s(&self.toc()));
@@ -213,29 +241,55 @@ impl GpsEphemeris {
 
     /// ECEF position (in the Earth-fixed frame at `t` itself) per IS-GPS-200 Table 20-IV.
     pub fn position_ecef_m(&self, t: &GpsTime) -> Vector3<f64> {
-        self.orbit(t).0
+        self.orbit(t).pos_ecef_m
     }
 
-    /// Position and eccentric anomaly at `t`.
-    fn orbit(&self, t: &GpsTime) -> (Vector3<f64>, f64) {
+    /// ECEF velocity at `t` (the derivative of [`GpsEphemeris::position_ecef_m`]), m/s.
+    pub fn velocity_ecef_mps(&self, t: &GpsTime) -> Vector3<f64> {
+        self.orbit(t).vel_ecef_mps
+    }
+
+    /// Position (Table 20-IV) and its analytic time derivative at `t`: each step of
+    /// the table differentiated by the chain rule (docs/measurement-model.md).
+    fn orbit(&self, t: &GpsTime) -> Orbit {
         let tk = wrap_week(t.diff_s(&self.toe()));
         let a = self.sqrt_a_sqrtm * self.sqrt_a_sqrtm;
+        let n = (MU_M3PS2 / (a * a * a)).sqrt() + self.delta_n_radps;
         let e_anom = self.eccentric_anomaly(tk);
         let (se, ce) = e_anom.sin_cos();
+        let one_minus_ecos = 1.0 - self.e * ce;
+        let e_dot = n / one_minus_ecos;
         let nu = ((1.0 - self.e * self.e).sqrt() * se).atan2(ce - self.e);
         let phi = nu + self.omega_rad;
+        let phi_dot = (1.0 - self.e * self.e).sqrt() * e_dot / one_minus_ecos;
         let (s2p, c2p) = (2.0 * phi).sin_cos();
         let u = phi + self.cus_rad * s2p + self.cuc_rad * c2p;
-        let r = a * (1.0 - self.e * ce) + self.crs_m * s2p + self.crc_m * c2p;
+        let r = a * one_minus_ecos + self.crs_m * s2p + self.crc_m * c2p;
         let i = self.i0_rad + self.idot_radps * tk + self.cis_rad * s2p + self.cic_rad * c2p;
-        let (x_orb, y_orb) = (r * u.cos(), r * u.sin());
-        let omega_k = self.omega0_rad + (self.omega_dot_radps - OMEGA_E_RADPS) * tk - OMEGA_E_RADPS * self.toe_s;
+        // d/dt of the harmonic corrections: d(C_s sin 2phi + C_c cos 2phi) = 2 phi_dot (C_s cos - C_c sin)
+        let harm_dot = |cs: f64, cc: f64| 2.0 * phi_dot * (cs * c2p - cc * s2p);
+        let u_dot = phi_dot + harm_dot(self.cus_rad, self.cuc_rad);
+        let r_dot = a * self.e * se * e_dot + harm_dot(self.crs_m, self.crc_m);
+        let i_dot = self.idot_radps + harm_dot(self.cis_rad, self.cic_rad);
+        let (su, cu) = u.sin_cos();
+        let (x_orb, y_orb) = (r * cu, r * su);
+        let (x_orb_dot, y_orb_dot) = (r_dot * cu - r * u_dot * su, r_dot * su + r * u_dot * cu);
+        let omega_k_dot = self.omega_dot_radps - OMEGA_E_RADPS;
+        let omega_k = self.omega0_rad + omega_k_dot * tk - OMEGA_E_RADPS * self.toe_s;
         let (so, co) = omega_k.sin_cos();
         let (si, ci) = i.sin_cos();
-        (
-            Vector3::new(x_orb * co - y_orb * ci * so, x_orb * so + y_orb * ci * co, y_orb * si),
+        let pos = Vector3::new(x_orb * co - y_orb * ci * so, x_orb * so + y_orb * ci * co, y_orb * si);
+        let vel = Vector3::new(
+            x_orb_dot * co - y_orb_dot * ci * so + y_orb * si * i_dot * so - pos.y * omega_k_dot,
+            x_orb_dot * so + y_orb_dot * ci * co - y_orb * si * i_dot * co + pos.x * omega_k_dot,
+            y_orb_dot * si + y_orb * ci * i_dot,
+        );
+        Orbit {
+            pos_ecef_m: pos,
+            vel_ecef_mps: vel,
             e_anom,
-        )
+            e_dot_radps: e_dot,
+        }
     }
 
     /// Position and clock at the transmit time of a signal received at receiver time
@@ -245,10 +299,12 @@ impl GpsEphemeris {
     pub fn state_at_transmit(&self, t_rx: &GpsTime, pr_m: f64) -> SatState {
         let t_sv = t_rx.add_s(-pr_m / super::constants::C_MPS);
         let t = t_sv.add_s(-self.clock_poly_s(&t_sv));
-        let (pos_ecef_m, e_anom) = self.orbit(&t);
+        let o = self.orbit(&t);
         SatState {
-            pos_ecef_m,
-            clock_s: self.clock_with_anomaly_s(&t, e_anom),
+            pos_ecef_m: o.pos_ecef_m,
+            vel_ecef_mps: o.vel_ecef_mps,
+            clock_s: self.clock_with_anomaly_s(&t, o.e_anom),
+            clock_drift_s_per_s: self.clock_drift_with_anomaly(&t, o.e_anom, o.e_dot_radps),
             ura_m: self.ura_m,
         }
     }
@@ -552,5 +608,29 @@ mod tests {
         // one Kepler solve: the orbit is taken within 100 ns of t (see state_at_transmit)
         assert!((eph.position_ecef_m(&t) - s.pos_ecef_m).norm() < 1e-3);
         assert!((eph.clock_s(&t) - s.clock_s).abs() < 1e-15);
+        // 100 ns of orbit: 0.1 um/s of velocity
+        assert!((s.vel_ecef_mps - eph.velocity_ecef_mps(&t)).norm() < 1e-6);
+        assert!((s.clock_drift_s_per_s - eph.clock_drift_s_per_s(&t)).abs() < 1e-18);
+    }
+
+    /// The analytic velocity and clock drift against central differences of the
+    /// position and clock (+-0.5 s: the truncation error is ~a^(3) h^2 / 6, 0.1 mm/s).
+    #[test]
+    fn velocity_and_drift_are_the_derivatives() {
+        let mut eph = sample();
+        eph.af2_s_per_s2 = 1.0e-19;
+        for dt in [-7000.0, -100.0, 0.0, 1234.5, 7100.0] {
+            let t = eph.toe().add_s(dt);
+            let h = 0.5;
+            let num = (eph.position_ecef_m(&t.add_s(h)) - eph.position_ecef_m(&t.add_s(-h))) / (2.0 * h);
+            let v = eph.velocity_ecef_mps(&t);
+            assert!((v - num).norm() < 1e-3, "dt {dt}: {v} vs {num}");
+            assert!(v.norm() > 1000.0 && v.norm() < 4500.0, "ECEF speed {}", v.norm());
+            let drift_num = (eph.clock_s(&t.add_s(h)) - eph.clock_s(&t.add_s(-h))) / (2.0 * h);
+            let drift = eph.clock_drift_s_per_s(&t);
+            assert!((drift - drift_num).abs() < 1e-16, "dt {dt}: {drift} vs {drift_num}");
+            // af1 is 1e-12; the relativistic rate adds up to ~3e-12
+            assert!((drift - eph.af1_s_per_s).abs() > 1e-14);
+        }
     }
 }
