@@ -140,6 +140,7 @@ mod tests {
         ("solver.model.error.cno_ref_dbhz", "100"),
         ("solver.model.error.ure_over_ura", "1.5"),
         ("solver.model.error.iono_residual_fraction", "-0.1"),
+        ("solver.model.error.sigma_doppler_mps", "0"),
         ("solver.raim.p_fa", "0.5"),
         ("solver.raim.p_md", "0"),
         ("solver.raim.hal_m", "0"),

@@ -15,6 +15,7 @@ use crate::nav::filter::{ClockFilter, ClockState, FilterConfig, Prediction, MS_M
 use crate::nav::measurement::{atmosphere, linearise, prepare, sagnac_range_m, Prepared, Unused};
 use crate::nav::oscillator::{Oscillator, OscillatorError};
 use crate::nav::smoothing::Smoother;
+use crate::nav::velocity::{self, NoVelocity, VelocityFix};
 use crate::nav::wls::{solve, NoFix, Prior, Rejections, WlsFix};
 use crate::obs::{EpochObs, MAX_SV};
 
@@ -89,6 +90,8 @@ pub struct EpochOutcome {
     /// Snapshot RAIM of the same epoch, when the engine runs the clock filter.
     pub integrity_snapshot: Option<SideIntegrity>,
     pub sats: ArrayVec<SatReport, MAX_SV>,
+    /// Velocity and clock drift from the Dopplers at the final fix.
+    pub velocity: Result<VelocityFix, NoVelocity>,
 }
 
 impl SideIntegrity {
@@ -235,6 +238,7 @@ impl Engine {
             leap_s: obs.leap_s,
             mode: solved.mode,
             sats: report(obs, &prepared, &held, &fix, &rejected),
+            velocity: velocity::solve_epoch(fix.as_ref().ok(), &prepared, &obs.sats, &self.cfg),
             fix,
             clock: solved.clock,
             integrity,

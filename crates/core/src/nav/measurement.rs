@@ -36,6 +36,13 @@ pub struct ErrorModel {
     /// ... and the Klobuchar residual as this fraction of the modelled delay
     /// (Klobuchar removes about half the delay; RTKLIB's ERR_BRDCI = 0.5).
     pub iono_residual_fraction: f64,
+    /// Range-rate (Doppler) 1-sigma at `cno_ref_dbhz`, m/s, scaled like the code by
+    /// C/N0 when `cno_scaling` is on. Source: the post-fit Doppler residuals of the
+    /// static u-blox cold-start log in tests/data (tests/velocity.rs), redundancy
+    /// removed: RMS 0.016 m/s at 45-50 dB-Hz, 0.022 at 40-45, 0.051 at 35-40, 0.074 at
+    /// 30-35, i.e. 0.02 m/s x the C/N0 factor. 0.03 leaves room for the multipath of
+    /// a less benign site than that attenuator-fed antenna.
+    pub sigma_doppler_mps: f64,
 }
 
 impl Default for ErrorModel {
@@ -47,6 +54,7 @@ impl Default for ErrorModel {
             cno_ref_dbhz: 45.0,
             ure_over_ura: 2.0 / 3.0,
             iono_residual_fraction: 0.5,
+            sigma_doppler_mps: 0.03,
         }
     }
 }
@@ -59,11 +67,20 @@ impl ErrorModel {
 
     /// Receiver noise + multipath, m.
     pub fn sigma_user_m(&self, el_rad: f64, cno_dbhz: f64) -> f64 {
-        let base = self.sigma_noise_m.hypot(Self::sigma_multipath_m(el_rad));
+        self.sigma_noise_m.hypot(Self::sigma_multipath_m(el_rad)) * self.cno_factor(cno_dbhz)
+    }
+
+    /// Range-rate (Doppler) 1-sigma, m/s.
+    pub fn sigma_doppler_mps(&self, cno_dbhz: f64) -> f64 {
+        self.sigma_doppler_mps * self.cno_factor(cno_dbhz)
+    }
+
+    /// 10^((ref - C/N0)/20) below `cno_ref_dbhz` (tracking noise goes as 1/sqrt(C/N0)), else 1.
+    fn cno_factor(&self, cno_dbhz: f64) -> f64 {
         if self.cno_scaling && cno_dbhz > 0.0 && cno_dbhz < self.cno_ref_dbhz {
-            base * 10f64.powf((self.cno_ref_dbhz - cno_dbhz) / 20.0)
+            10f64.powf((self.cno_ref_dbhz - cno_dbhz) / 20.0)
         } else {
-            base
+            1.0
         }
     }
 
@@ -109,6 +126,14 @@ impl ErrorModel {
             0.0,
             1.0,
             "must be within 0..1 (RTKLIB: 0.5)",
+        )?;
+        // carrier tracking gives mm/s to cm/s; above 10 m/s a Doppler says nothing
+        k.above(
+            "sigma_doppler_mps",
+            self.sigma_doppler_mps,
+            0.0,
+            10.0,
+            "must be within 0..10 m/s (0 excluded)",
         )
     }
 }
@@ -273,6 +298,18 @@ pub struct Row {
     pub el_rad: f64,
     pub iono_m: f64,
     pub tropo_m: f64,
+}
+
+/// The time derivative of [`sagnac_range_m`]'s Earth-rotation term, m/s:
+/// d/dt [OMEGA_E/c (x_s y_r - y_s x_r)] with both ends moving in the Earth-fixed frame.
+pub fn sagnac_rate_mps(
+    sat_ecef_m: &Vector3<f64>,
+    sat_vel_mps: &Vector3<f64>,
+    rx_ecef_m: &Vector3<f64>,
+    rx_vel_mps: &Vector3<f64>,
+) -> f64 {
+    let (s, vs, r, vr) = (sat_ecef_m, sat_vel_mps, rx_ecef_m, rx_vel_mps);
+    OMEGA_E_RADPS * (vs.x * r.y + s.x * vr.y - vs.y * r.x - s.y * vr.x) / C_MPS
 }
 
 /// Geometric range with the Earth-rotation (Sagnac) correction, m: the satellite

@@ -1,4 +1,5 @@
-//! Navigation solvers: the measurement model and the snapshot weighted least squares.
+//! Navigation solvers: the measurement model, the snapshot weighted least squares
+//! and the Doppler velocity.
 
 pub mod allan;
 pub mod clock;
@@ -6,4 +7,5 @@ pub mod filter;
 pub mod measurement;
 pub mod oscillator;
 pub mod smoothing;
+pub mod velocity;
 pub mod wls;

@@ -1,0 +1,428 @@
+//! Receiver velocity and clock drift from one epoch's Dopplers, by weighted least
+//! squares at the epoch's position fix (docs/measurement-model.md, "Doppler").
+//! Pure and allocation-free, like the position solve: static-size normal
+//! equations, `ArrayVec` rows. A Doppler that disagrees with the rest is found by
+//! a chi-square test on the residuals and left out, once, as RAIM does for a
+//! pseudorange.
+
+use std::sync::Mutex;
+
+use arrayvec::ArrayVec;
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
+
+use super::measurement::{sagnac_rate_mps, ErrorModel, Prepared};
+use super::wls::{WlsFix, NUNK};
+use crate::config::SolverConfig;
+use crate::gnss::constants::{C_MPS, L1_HZ, OMEGA_E_RADPS};
+use crate::gnss::ephemeris::SatState;
+use crate::integrity::stats::chi2_inv_upper;
+use crate::obs::{SatObs, MAX_SV};
+
+/// GPS L1 wavelength, m (IS-GPS-200 3.3.1.1: c / 1575.42 MHz).
+pub const L1_WAVELENGTH_M: f64 = C_MPS / L1_HZ;
+/// A Doppler beyond this is no GPS L1 signal on or near the Earth: satellite motion
+/// gives +-5 kHz, a receiver at 3000 m/s (the simulator's limit) +-16 kHz more.
+const MAX_DOPPLER_HZ: f64 = 50_000.0;
+
+/// Why an epoch has no velocity.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum NoVelocity {
+    #[error("no position fix")]
+    NoFix,
+    #[error("too few Dopplers: {0} usable, 4 needed")]
+    TooFewDopplers(usize),
+    #[error("singular Doppler geometry")]
+    Singular,
+    #[error("Doppler fault detected and not excluded: statistic {statistic:.1} above {threshold:.1}")]
+    FaultNotExcluded { statistic: f64, threshold: f64 },
+}
+
+/// One epoch's velocity solution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VelocityFix {
+    /// Receiver velocity in the Earth-fixed frame, m/s.
+    pub ecef_mps: Vector3<f64>,
+    /// The same in east-north-up at the fix, m/s.
+    pub enu_mps: Vector3<f64>,
+    /// Receiver clock drift times c, m/s (what the clock filter's drift state is).
+    pub clock_drift_mps: f64,
+    /// Its variance, (m/s)^2: with `clock_drift_mps` one measurement of the drift.
+    pub clock_drift_var_m2ps2: f64,
+    /// Covariance of [v_x, v_y, v_z, c drift] (ECEF), (m/s)^2.
+    pub cov: Matrix4<f64>,
+    /// Velocity covariance rotated to east-north-up, (m/s)^2.
+    pub cov_enu: Matrix3<f64>,
+    /// PRNs whose Dopplers the solution used, and their post-fit residuals, m/s.
+    pub used: ArrayVec<u8, MAX_SV>,
+    pub residuals_mps: ArrayVec<f64, MAX_SV>,
+    /// The Doppler the residual test excluded.
+    pub excluded: Option<u8>,
+    /// Redundancy: used Dopplers minus 4.
+    pub dof: usize,
+    /// Weighted residual sum of squares and its threshold (chi-square at the RAIM
+    /// false-alarm probability); `None` without redundancy.
+    pub statistic: Option<f64>,
+    pub threshold: Option<f64>,
+}
+
+impl VelocityFix {
+    /// Horizontal speed, m/s.
+    pub fn speed_mps(&self) -> f64 {
+        self.enu_mps.x.hypot(self.enu_mps.y)
+    }
+
+    /// Direction of horizontal motion, degrees clockwise from true north, [0, 360).
+    pub fn track_deg(&self) -> f64 {
+        self.enu_mps.x.atan2(self.enu_mps.y).to_degrees().rem_euclid(360.0)
+    }
+
+    /// Vertical speed, m/s, positive up.
+    pub fn climb_mps(&self) -> f64 {
+        self.enu_mps.z
+    }
+
+    /// 1-sigma of east, north and up, m/s.
+    pub fn sigma_enu_mps(&self) -> Vector3<f64> {
+        self.cov_enu.diagonal().map(|v| v.max(0.0).sqrt())
+    }
+
+    /// 1-sigma of the clock drift, m/s.
+    pub fn clock_drift_sigma_mps(&self) -> f64 {
+        self.clock_drift_var_m2ps2.max(0.0).sqrt()
+    }
+}
+
+/// One linearised Doppler: z = h . [v_rx, c drift_rx] + noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct DopplerRow {
+    prn: u8,
+    h: Vector4<f64>,
+    /// Observed range rate minus everything but the receiver terms, m/s.
+    z_mps: f64,
+    sigma_mps: f64,
+}
+
+type Rows = ArrayVec<DopplerRow, MAX_SV>;
+
+/// The velocity of the epoch whose position is `fix`: the Dopplers of the satellites
+/// the fix used (so none that RAIM excluded), each with its satellite state from
+/// `prepared` and its Doppler from `sats`. No fix, or fewer than four Dopplers
+/// (a RINEX file without D1): no velocity.
+pub fn solve_epoch(
+    fix: Option<&WlsFix>,
+    prepared: &[Prepared],
+    sats: &[SatObs],
+    cfg: &SolverConfig,
+) -> Result<VelocityFix, NoVelocity> {
+    let fix = fix.ok_or(NoVelocity::NoFix)?;
+    let rows: Rows = fix
+        .rows
+        .iter()
+        .filter_map(|r| {
+            let p = prepared.iter().find(|p| p.prn == r.prn)?;
+            let doppler = sats.iter().find(|s| s.prn == r.prn)?.doppler_hz?;
+            doppler_row(p, doppler, &r.los, &fix.ecef_m, &cfg.model.error)
+        })
+        .collect();
+    let fit = fit(&rows)?;
+    let threshold = |dof: usize| chi2_threshold(cfg.raim.p_fa, dof);
+    if fit.dof == 0 || fit.statistic <= threshold(fit.dof) {
+        return Ok(fit.into_fix(&rows, None, fix, threshold));
+    }
+    exclude_one(&rows, &fit, fix, threshold)
+}
+
+/// The linearised Doppler of one satellite, `None` for a value no signal can have.
+/// Observed range rate -lambda D (u-blox and RINEX: D > 0 approaching) against
+/// los . (v_s - v_r) + Sagnac rate + c (drift_r - drift_s).
+fn doppler_row(
+    p: &Prepared,
+    doppler_hz: f64,
+    los: &Vector3<f64>,
+    rx_ecef_m: &Vector3<f64>,
+    model: &ErrorModel,
+) -> Option<DopplerRow> {
+    if !doppler_hz.is_finite() || doppler_hz.abs() > MAX_DOPPLER_HZ {
+        return None;
+    }
+    let s = &p.sat;
+    let observed_mps = -L1_WAVELENGTH_M * doppler_hz;
+    // the model is linear in v_r: what does not depend on it goes to z, the rest to h
+    let sagnac_rx = OMEGA_E_RADPS / C_MPS * Vector3::new(-s.pos_ecef_m.y, s.pos_ecef_m.x, 0.0);
+    let h_v = sagnac_rx - los * light_time_factor(s, los);
+    Some(DopplerRow {
+        prn: p.prn,
+        h: Vector4::new(h_v.x, h_v.y, h_v.z, 1.0),
+        z_mps: observed_mps - range_rate_mps(s, los, rx_ecef_m, &Vector3::zeros()) + C_MPS * s.clock_drift_s_per_s,
+        sigma_mps: model.sigma_doppler_mps(p.cno_dbhz),
+    })
+}
+
+/// Geometric range rate with the Earth-rotation term, m/s (clocks excluded): the
+/// satellite at `sat` seen along the unit vector `los` from a receiver at `rx_ecef_m`
+/// moving at `rx_vel_mps`.
+pub fn range_rate_mps(sat: &SatState, los: &Vector3<f64>, rx_ecef_m: &Vector3<f64>, rx_vel_mps: &Vector3<f64>) -> f64 {
+    let vs = &sat.vel_ecef_mps;
+    light_time_factor(sat, los) * los.dot(&(vs - rx_vel_mps))
+        + sagnac_rate_mps(&sat.pos_ecef_m, vs, rx_ecef_m, rx_vel_mps)
+}
+
+/// The satellite is seen at transmit time t - rho/c, which runs at 1 - rho_dot/c of
+/// receive time, so rho_dot = los . (v_s (1 - rho_dot/c) - v_r), i.e.
+/// rho_dot = los . (v_s - v_r) / (1 + los . v_s / c): 2.7e-6 of 800 m/s is 2 mm/s,
+/// and the receiver's share (v_r/c of v_s) 3 mm/s at 300 m/s.
+fn light_time_factor(sat: &SatState, los: &Vector3<f64>) -> f64 {
+    1.0 / (1.0 + los.dot(&sat.vel_ecef_mps) / C_MPS)
+}
+
+/// A weighted least-squares solution of some of the rows.
+struct Fit {
+    x: Vector4<f64>,
+    cov: Matrix4<f64>,
+    /// Rows left out (an index into the epoch's rows).
+    skip: Option<usize>,
+    statistic: f64,
+    dof: usize,
+}
+
+/// Solve the rows (all but `skip`); the state is linear in the measurements, so
+/// one step from zero is the answer.
+fn fit_without(rows: &[DopplerRow], skip: Option<usize>) -> Result<Fit, NoVelocity> {
+    let kept = || {
+        rows.iter()
+            .enumerate()
+            .filter(move |(i, _)| Some(*i) != skip)
+            .map(|(_, r)| r)
+    };
+    let n_rows = kept().count();
+    if n_rows < NUNK {
+        return Err(NoVelocity::TooFewDopplers(n_rows));
+    }
+    let (mut n, mut b) = (Matrix4::zeros(), Vector4::zeros());
+    for r in kept() {
+        let w = 1.0 / (r.sigma_mps * r.sigma_mps);
+        n += r.h * r.h.transpose() * w;
+        b += r.h * (w * r.z_mps);
+    }
+    let chol = n.cholesky().ok_or(NoVelocity::Singular)?;
+    let x = chol.solve(&b);
+    let cov = chol.inverse();
+    if !(x.iter().all(|v| v.is_finite()) && cov.iter().all(|v| v.is_finite())) {
+        return Err(NoVelocity::Singular);
+    }
+    let statistic = kept().map(|r| ((r.z_mps - r.h.dot(&x)) / r.sigma_mps).powi(2)).sum();
+    Ok(Fit {
+        x,
+        cov,
+        skip,
+        statistic,
+        dof: n_rows - NUNK,
+    })
+}
+
+fn fit(rows: &[DopplerRow]) -> Result<Fit, NoVelocity> {
+    fit_without(rows, None)
+}
+
+/// The test failed: leave out, once, the Doppler whose removal leaves the smallest
+/// statistic, when what remains can itself be tested (two or more degrees of freedom
+/// before) and passes.
+fn exclude_one(
+    rows: &[DopplerRow],
+    all: &Fit,
+    fix: &WlsFix,
+    threshold: impl Fn(usize) -> f64,
+) -> Result<VelocityFix, NoVelocity> {
+    let failed = NoVelocity::FaultNotExcluded {
+        statistic: all.statistic,
+        threshold: threshold(all.dof),
+    };
+    if all.dof < 2 {
+        return Err(failed);
+    }
+    let best = (0..rows.len())
+        .filter_map(|i| fit_without(rows, Some(i)).ok())
+        .min_by(|a, b| a.statistic.total_cmp(&b.statistic))
+        .filter(|f| f.statistic <= threshold(f.dof))
+        .ok_or(failed)?;
+    let excluded = best.skip.map(|i| rows[i].prn);
+    Ok(best.into_fix(rows, excluded, fix, threshold))
+}
+
+impl Fit {
+    fn into_fix(
+        self,
+        rows: &[DopplerRow],
+        excluded: Option<u8>,
+        fix: &WlsFix,
+        threshold: impl Fn(usize) -> f64,
+    ) -> VelocityFix {
+        let rot = fix.receiver.enu.rot;
+        let v = self.x.xyz();
+        let kept = rows
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| Some(*i) != self.skip)
+            .map(|(_, r)| r);
+        let tested = self.dof > 0;
+        VelocityFix {
+            ecef_mps: v,
+            enu_mps: rot * v,
+            clock_drift_mps: self.x[3],
+            clock_drift_var_m2ps2: self.cov[(3, 3)],
+            cov: self.cov,
+            cov_enu: rot * self.cov.fixed_view::<3, 3>(0, 0) * rot.transpose(),
+            used: kept.clone().map(|r| r.prn).collect(),
+            residuals_mps: kept.map(|r| r.z_mps - r.h.dot(&self.x)).collect(),
+            excluded,
+            dof: self.dof,
+            statistic: tested.then_some(self.statistic),
+            threshold: tested.then(|| threshold(self.dof)),
+        }
+    }
+}
+
+/// chi2_inv(1 - p_fa, dof), memoised: the inversion costs ~100 us, an epoch's
+/// solve a few. One slot per dof, valid for the p_fa it was computed for (engines
+/// with different configurations share the table, each recomputes what it lacks).
+fn chi2_threshold(p_fa: f64, dof: usize) -> f64 {
+    static TABLE: Mutex<[(f64, f64); MAX_SV + 1]> = Mutex::new([(f64::NAN, f64::NAN); MAX_SV + 1]);
+    let dof = dof.clamp(1, MAX_SV);
+    let mut table = TABLE.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    let slot = &mut table[dof];
+    if slot.0 != p_fa {
+        *slot = (p_fa, chi2_inv_upper(p_fa, dof));
+    }
+    slot.1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Satellites spread over the sky of a receiver on the equator at 0 E, each
+    /// moving at 3 km/s, with the Dopplers a receiver moving at `v_rx` with clock
+    /// drift `drift_mps` would measure.
+    fn epoch(v_rx: Vector3<f64>, drift_mps: f64) -> (Vector3<f64>, Vec<Prepared>, Vec<SatObs>, Vec<Vector3<f64>>) {
+        let rx = Vector3::new(6_378_137.0, 0.0, 0.0);
+        let dirs = [
+            (0.0, 90.0),
+            (0.0, 30.0),
+            (90.0, 40.0),
+            (180.0, 35.0),
+            (270.0, 45.0),
+            (45.0, 60.0),
+            (225.0, 20.0),
+            (135.0, 70.0),
+        ];
+        let (mut prepared, mut sats, mut los_all) = (Vec::new(), Vec::new(), Vec::new());
+        for (k, (az, el)) in dirs.iter().enumerate() {
+            let (az, el) = (f64::to_radians(*az), f64::to_radians(*el));
+            // ENU at (0, 0): east = y, north = z, up = x
+            let los = Vector3::new(el.sin(), el.cos() * az.sin(), el.cos() * az.cos());
+            let pos = rx + los * 21_000_000.0;
+            let vel = Vector3::new(
+                -(k as f64) * 100.0,
+                3000.0 * (k as f64).cos(),
+                3000.0 * (k as f64).sin(),
+            );
+            let sat = SatState {
+                pos_ecef_m: pos,
+                vel_ecef_mps: vel,
+                clock_s: 0.0,
+                clock_drift_s_per_s: 1e-11 * k as f64,
+                ura_m: 2.0,
+            };
+            let rate = range_rate_mps(&sat, &los, &rx, &v_rx) + drift_mps - C_MPS * sat.clock_drift_s_per_s;
+            let prn = k as u8 + 1;
+            prepared.push(Prepared {
+                prn,
+                pseudorange_m: 21_000_000.0,
+                cno_dbhz: 45.0,
+                pr_sigma_m: None,
+                sat,
+            });
+            sats.push(SatObs {
+                prn,
+                pseudorange_m: 21_000_000.0,
+                carrier_cycles: None,
+                doppler_hz: Some(-rate / L1_WAVELENGTH_M),
+                cno_dbhz: 45.0,
+                pr_sigma_m: None,
+                lock_time_s: None,
+            });
+            los_all.push(los);
+        }
+        (rx, prepared, sats, los_all)
+    }
+
+    fn rows(rx: &Vector3<f64>, prepared: &[Prepared], sats: &[SatObs], los: &[Vector3<f64>]) -> Rows {
+        let model = ErrorModel::default();
+        prepared
+            .iter()
+            .zip(sats)
+            .zip(los)
+            .filter_map(|((p, s), l)| doppler_row(p, s.doppler_hz?, l, rx, &model))
+            .collect()
+    }
+
+    #[test]
+    fn exact_dopplers_give_the_velocity_and_drift() {
+        let v = Vector3::new(3.0, -20.0, 7.5);
+        let (rx, prepared, sats, los) = epoch(v, 12.5);
+        let f = fit(&rows(&rx, &prepared, &sats, &los)).unwrap();
+        assert!((f.x.xyz() - v).norm() < 1e-9, "{}", f.x);
+        assert!((f.x[3] - 12.5).abs() < 1e-9);
+        assert!(f.statistic < 1e-12 && f.dof == 4);
+    }
+
+    #[test]
+    fn a_bad_doppler_is_excluded() {
+        let v = Vector3::new(1.0, 2.0, 3.0);
+        let (rx, prepared, mut sats, los) = epoch(v, 0.0);
+        sats[3].doppler_hz = sats[3].doppler_hz.map(|d| d + 10.0); // 1.9 m/s
+        let r = rows(&rx, &prepared, &sats, &los);
+        let all = fit(&r).unwrap();
+        assert!(all.statistic > chi2_threshold(1e-5, all.dof));
+        let best = (0..r.len())
+            .filter_map(|i| fit_without(&r, Some(i)).ok())
+            .min_by(|a, b| a.statistic.total_cmp(&b.statistic))
+            .unwrap();
+        assert_eq!(best.skip, Some(3));
+        assert!((best.x.xyz() - v).norm() < 1e-9);
+    }
+
+    #[test]
+    fn bad_values_and_too_few_give_no_velocity() {
+        let (rx, prepared, mut sats, los) = epoch(Vector3::zeros(), 0.0);
+        sats[0].doppler_hz = Some(f64::NAN);
+        sats[1].doppler_hz = Some(f64::INFINITY);
+        sats[2].doppler_hz = Some(1e9);
+        sats[3].doppler_hz = None;
+        sats[4].doppler_hz = Some(-1e6);
+        let r = rows(&rx, &prepared, &sats, &los);
+        assert_eq!(r.len(), 3);
+        assert_eq!(fit(&r).err(), Some(NoVelocity::TooFewDopplers(3)));
+        // four rows along one line of sight: singular
+        let mut same = rows(
+            &rx,
+            &prepared[..1],
+            &[SatObs {
+                doppler_hz: Some(1.0),
+                ..sats[0]
+            }],
+            &los[..1],
+        );
+        let one = same[0];
+        same.extend([one, one, one]);
+        assert_eq!(fit(&same).err(), Some(NoVelocity::Singular));
+    }
+
+    #[test]
+    fn thresholds_are_the_chi_square_quantiles() {
+        assert!((chi2_threshold(1e-5, 1) - chi2_inv_upper(1e-5, 1)).abs() < 1e-12);
+        assert!((chi2_threshold(1e-3, 1) - chi2_inv_upper(1e-3, 1)).abs() < 1e-12);
+        assert!((chi2_threshold(1e-5, 4) - chi2_inv_upper(1e-5, 4)).abs() < 1e-12);
+        assert!(chi2_threshold(1e-5, 4) > chi2_threshold(1e-5, 1));
+    }
+}
