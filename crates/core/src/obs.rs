@@ -53,6 +53,9 @@ pub struct ReceiverFix {
     /// Fix type as the receiver reports it (u-blox: 3 = 3D).
     #[serde(skip)]
     pub fix_type: u8,
+    /// The receiver's velocity north, east, down, m/s (NAV-PVT velN/velE/velD).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vel_ned_mps: Option<[f64; 3]>,
 }
 
 /// The receiver's own clock estimate (u-blox NAV-CLOCK).

@@ -155,6 +155,7 @@ mod tests {
             lon_deg: 0.0,
             height_m: 0.0,
             fix_type: 3,
+            vel_ned_mps: None,
         })
     }
 

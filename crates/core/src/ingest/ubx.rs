@@ -183,6 +183,8 @@ impl State<'_> {
                         lon_deg: n.longitude(),
                         height_m: n.height_above_ellipsoid(),
                         fix_type: n.fix_type_raw(),
+                        // the crate scales the mm/s fields to m/s
+                        vel_ned_mps: Some([n.vel_north(), n.vel_east(), n.vel_down()]),
                     }));
                 }
             }
