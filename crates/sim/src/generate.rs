@@ -76,6 +76,8 @@ pub struct EpochRecord {
     pub clock_bias_s: f64,
     pub clock_drift_s_per_s: f64,
     pub rx_ecef_m: Vector3<f64>,
+    /// Receiver velocity, ECEF, m/s (zero when static).
+    pub rx_vel_ecef_mps: Vector3<f64>,
     pub sats: ArrayVec<SatRecord, MAX_SV>,
 }
 
@@ -222,6 +224,7 @@ pub fn simulate(s: &Scenario, base_dir: &Path) -> Result<SimOutput, SimError> {
         let (bias_s, drift) = (clock.bias_s()[k], clock.drift_s_per_s()[k]);
         let t_true = t_rx.add_s(-bias_s);
         let rx = world.receiver_at(t_true.diff_s(&start));
+        let rx_vel = world.receiver_velocity_at(t_true.diff_s(&start));
         // faults and outages are scheduled on the session's epochs (receiver time)
         let since_start = k as f64 * dt;
         let mut epoch = EpochObs {
@@ -236,6 +239,7 @@ pub fn simulate(s: &Scenario, base_dir: &Path) -> Result<SimOutput, SimError> {
             clock_bias_s: bias_s,
             clock_drift_s_per_s: drift,
             rx_ecef_m: rx,
+            rx_vel_ecef_mps: rx_vel,
             sats: ArrayVec::new(),
         };
         let frame = EnuFrame::at(rx);
@@ -254,7 +258,7 @@ pub fn simulate(s: &Scenario, base_dir: &Path) -> Result<SimOutput, SimError> {
                 &world,
                 &eph,
                 &geo,
-                &rx,
+                (&rx, &rx_vel),
                 &t_true,
                 (az, el),
                 since_start,
@@ -395,6 +399,20 @@ impl<'a> World<'a> {
         *self.path_ecef_m.last().expect("start position")
     }
 
+    /// Receiver velocity `t_s` after the start: `speed_mps` along the current leg
+    /// (at a waypoint, the leg it starts), zero once the last point is reached.
+    fn receiver_velocity_at(&self, t_s: f64) -> Vector3<f64> {
+        let mut left_m = (t_s.max(0.0)) * self.s.receiver.speed_mps;
+        for w in self.path_ecef_m.windows(2) {
+            let leg = w[1] - w[0];
+            if left_m < leg.norm() {
+                return leg * (self.s.receiver.speed_mps / leg.norm());
+            }
+            left_m -= leg.norm();
+        }
+        Vector3::zeros()
+    }
+
     /// The quantised broadcast set of `prn` in force at `t`: a new set every 2 h,
     /// sent during the 2 h before its toe (the first half of its 4-h fit interval),
     /// so the set a receiver holds stays valid until it has decoded the next.
@@ -518,7 +536,7 @@ fn measure(
     w: &World,
     eph: &GpsEphemeris,
     geo: &Geometry,
-    rx: &Vector3<f64>,
+    (rx, rx_vel): (&Vector3<f64>, &Vector3<f64>),
     t: &GpsTime,
     (az, el): (f64, f64),
     t_s: f64,
@@ -594,7 +612,7 @@ fn measure(
     let pseudorange = geo.range_m + clock_m + iono_model + tropo_model + error;
     let carrier_m =
         geo.range_m + clock_m - iono_total + tropo_model + common + fault_on_carrier + e.carrier_noise_m * normal(rng);
-    let range_rate = range_rate_mps(eph, rx, t);
+    let range_rate = range_rate_mps(eph, rx, rx_vel, t);
     let doppler = -(range_rate + C_MPS * drift) / L1_WAVELENGTH_M + 0.02 * normal(rng);
     let sigma =
         (e.code_noise_m.powi(2) + sigma_mp.powi(2) + e.sis_sigma_m.powi(2) + iono_sigma.powi(2) + tropo_sigma.powi(2))
@@ -624,9 +642,10 @@ fn measure(
     Measured { obs, record }
 }
 
-/// d(range)/dt by a central difference of the geometry over +-0.5 s (satellite and
-/// Earth rotation; the receiver is taken at rest over that second).
-fn range_rate_mps(eph: &GpsEphemeris, rx: &Vector3<f64>, t: &GpsTime) -> f64 {
+/// d(range)/dt by a central difference of the geometry over +-0.5 s: satellite motion,
+/// Earth rotation and the receiver's own velocity (straight over that second).
+fn range_rate_mps(eph: &GpsEphemeris, rx: &Vector3<f64>, rx_vel: &Vector3<f64>, t: &GpsTime) -> f64 {
     let h = 0.5;
-    (geometry(eph, rx, &t.add_s(h)).range_m - geometry(eph, rx, &t.add_s(-h)).range_m) / (2.0 * h)
+    let at = |dt: f64| geometry(eph, &(rx + rx_vel * dt), &t.add_s(dt)).range_m;
+    (at(h) - at(-h)) / (2.0 * h)
 }
