@@ -15,6 +15,7 @@ use coastnav_core::ingest::gzip::gunzip;
 use coastnav_core::ingest::recording::UbxFile;
 use coastnav_core::integrity::raim::{Integrity, Protection, Raim, Suspect};
 use coastnav_core::nav::measurement::Unused;
+use coastnav_core::nav::velocity::{NoVelocity, VelocityFix};
 use coastnav_core::nav::wls::{Dop, NoFix};
 use coastnav_core::session::{Session, Solution};
 use coastnav_daemon::render::accuracy::{ErrorEllipse, NORMAL_95};
@@ -63,6 +64,7 @@ fn fixed() -> &'static Solution {
 fn no_fix(out: &EpochOutcome) -> EpochOutcome {
     let mut o = out.clone();
     o.fix = Err(NoFix::TooFewSatellites(3));
+    o.velocity = Err(NoVelocity::NoFix);
     o.integrity = Integrity::Unavailable("no fix");
     for s in o.sats.iter_mut() {
         s.unused = Some(Unused::NoSolution);
@@ -128,7 +130,28 @@ fn hand_set() -> EpochOutcome {
     });
     o.excluded.clear();
     o.held_out.clear();
+    o.velocity = Ok(hand_velocity());
     o
+}
+
+/// 3 m/s east, 4 north, 0.5 down (5 m/s = 9.719 kn = 18 km/h along 036.87 deg),
+/// sigmas east/north/up 0.02/0.01/0.03 m/s.
+fn hand_velocity() -> VelocityFix {
+    let enu = nalgebra::Vector3::new(3.0, 4.0, -0.5);
+    VelocityFix {
+        ecef_mps: enu,
+        enu_mps: enu,
+        clock_drift_mps: 0.0,
+        clock_drift_var_m2ps2: 1e-4,
+        cov: nalgebra::Matrix4::identity() * 1e-4,
+        cov_enu: Matrix3::from_diagonal(&nalgebra::Vector3::new(4e-4, 1e-4, 9e-4)),
+        used: [5, 12].into_iter().collect(),
+        residuals_mps: [0.01, -0.01].into_iter().collect(),
+        excluded: None,
+        dof: 0,
+        statistic: None,
+        threshold: None,
+    }
 }
 
 // ---------------------------------------------------------------- NMEA
@@ -155,8 +178,9 @@ fn hand_set_sentences_byte_exact() {
     );
     assert_eq!(
         nmea::rmc(&o, l),
-        "$GPRMC,120000.00,A,4807.03800,N,01131.32400,W,,,200324,,,A,S*30\r\n"
+        "$GPRMC,120000.00,A,4807.03800,N,01131.32400,W,9.719,36.87,200324,,,A,S*3C\r\n"
     );
+    assert_eq!(nmea::vtg(&o), "$GPVTG,36.87,T,,M,9.719,N,18.000,K,A*38\r\n");
     assert_eq!(nmea::gsa(&o), "$GPGSA,A,3,05,12,,,,,,,,,,,1.80,0.90,1.50,1*1D\r\n");
     assert_eq!(
         nmea::gsv(&o),
@@ -168,7 +192,7 @@ fn hand_set_sentences_byte_exact() {
     );
     assert_eq!(nmea::gbs(&o, l), "$GPGBS,120000.00,1.000,2.000,3.000,,,,,1,1*42\r\n");
     let all = nmea::sentences(&o, l, &NmeaSet::ALL);
-    assert_eq!(assert_framed(&all).len(), 6);
+    assert_eq!(assert_framed(&all).len(), 7);
     assert!(all.starts_with("$GPRMC") && all.contains("$GPGBS"));
 }
 
@@ -177,7 +201,50 @@ fn hand_set_no_fix_byte_exact() {
     let o = no_fix(&hand_set());
     assert_eq!(nmea::gga(&o, 18), "$GPGGA,120000.00,,,,,0,00,,,M,,M,,*4B\r\n");
     assert_eq!(nmea::rmc(&o, 18), "$GPRMC,120000.00,V,,,,,,,200324,,,N,V*03\r\n");
+    assert_eq!(nmea::vtg(&o), "$GPVTG,,T,,M,,N,,K,N*2C\r\n");
     assert_eq!(nmea::gsa(&o), "$GPGSA,A,1,,,,,,,,,,,,,,,,1*03\r\n");
+}
+
+/// A fix without a velocity (no Dopplers): RMC's speed and course empty, VTG mode N,
+/// no TPV velocity.
+#[test]
+fn fix_without_velocity_leaves_speed_and_course_empty() {
+    let mut o = hand_set();
+    o.velocity = Err(NoVelocity::TooFewDopplers(0));
+    assert_eq!(
+        nmea::rmc(&o, 18),
+        "$GPRMC,120000.00,A,4807.03800,N,01131.32400,W,,,200324,,,A,S*30\r\n"
+    );
+    assert_eq!(nmea::vtg(&o), "$GPVTG,,T,,M,,N,,K,N*2C\r\n");
+    let v = json(&gpsd::tpv(&o, 18, DEVICE));
+    for absent in ["speed", "track", "climb", "velN", "velE", "velD", "eps", "epd", "epc"] {
+        assert!(v.get(absent).is_none(), "{absent} present");
+    }
+}
+
+/// gpsd TPV velocity of the hand-set epoch: NED components and 95% accuracies.
+#[test]
+fn tpv_velocity_of_the_hand_set() {
+    let v = json(&gpsd::tpv(&hand_set(), 18, DEVICE));
+    assert_eq!(
+        (v["speed"].as_f64(), v["track"].as_f64(), v["climb"].as_f64()),
+        (Some(5.0), Some(36.8699), Some(-0.5))
+    );
+    assert_eq!(
+        (v["velN"].as_f64(), v["velE"].as_f64(), v["velD"].as_f64()),
+        (Some(4.0), Some(3.0), Some(0.5))
+    );
+    // eps: 2.45 x the horizontal RMS sigma sqrt((0.02^2 + 0.01^2) / 2); epc: 1.96 x 0.03;
+    // epd: asin(eps / speed)
+    assert_eq!(v["eps"].as_f64(), Some(0.0387));
+    assert_eq!(v["epc"].as_f64(), Some(0.0588));
+    assert_eq!(v["epd"].as_f64(), Some(0.44));
+    // standing still: any direction
+    let mut o = hand_set();
+    if let Ok(vel) = &mut o.velocity {
+        vel.enu_mps = nalgebra::Vector3::new(0.01, 0.0, 0.0);
+    }
+    assert_eq!(json(&gpsd::tpv(&o, 18, DEVICE))["epd"].as_f64(), Some(180.0));
 }
 
 #[test]
@@ -221,8 +288,18 @@ fn session_sentences_parse_with_the_nmea_crate() {
                 kinds.push("RMC");
                 assert_eq!(r.status_of_fix, ::nmea::sentences::rmc::RmcStatusOfFix::Autonomous);
                 assert!((r.lat.unwrap() - lla.lat_deg()).abs() < 1e-6);
-                assert_eq!((r.speed_over_ground, r.true_course), (None, None));
+                let v = o.velocity.as_ref().unwrap();
+                let knots = r.speed_over_ground.unwrap() as f64;
+                assert!((knots * 1852.0 / 3600.0 - v.speed_mps()).abs() < 1e-3);
+                assert!((r.true_course.unwrap() as f64 - v.track_deg()).abs() < 0.006);
                 assert_eq!(r.fix_date.unwrap().to_string(), "2024-03-20");
+            }
+            ::nmea::ParseResult::VTG(g) => {
+                kinds.push("VTG");
+                let v = o.velocity.as_ref().unwrap();
+                let kph = g.speed_over_ground.unwrap() as f64 * 1.852;
+                assert!((kph / 3.6 - v.speed_mps()).abs() < 1e-3);
+                assert!((g.true_course.unwrap() as f64 - v.track_deg()).abs() < 0.006);
             }
             ::nmea::ParseResult::GSA(g) => {
                 kinds.push("GSA");
@@ -244,7 +321,7 @@ fn session_sentences_parse_with_the_nmea_crate() {
             other => panic!("unexpected {other:?}"),
         }
     }
-    assert_eq!(kinds, ["RMC", "GGA", "GSA", "GST", "GBS"]);
+    assert_eq!(kinds, ["RMC", "VTG", "GGA", "GSA", "GST", "GBS"]);
     assert_eq!(seen_gsv as usize, o.sats.len().div_ceil(4));
     // UTC: GPS time less the leap seconds
     let gga = text.lines().find(|l| l.starts_with("$GPGGA")).unwrap();
@@ -273,6 +350,9 @@ fn no_fix_sentences_parse_with_the_nmea_crate() {
             ::nmea::ParseResult::GSA(g) => {
                 assert_eq!(g.mode2, ::nmea::sentences::gsa::GsaMode2::NoFix);
                 assert!(g.fix_sats_prn.is_empty() && g.pdop.is_none());
+            }
+            ::nmea::ParseResult::VTG(g) => {
+                assert_eq!((g.true_course, g.speed_over_ground), (None, None));
             }
             ::nmea::ParseResult::GSV(_) | ::nmea::ParseResult::GST(_) => {}
             other => panic!("unexpected {other:?}"),
@@ -410,9 +490,16 @@ fn tpv_of_a_fix() {
     assert!(eph > v["epx"].as_f64().unwrap().min(v["epy"].as_f64().unwrap()));
     assert!(v["sep"].as_f64().unwrap() >= eph * 0.5);
     assert_eq!(v["leapseconds"], s.leap_s);
-    for absent in ["altMSL", "geoidSep", "alt", "ept", "speed", "track"] {
+    for absent in ["altMSL", "geoidSep", "alt", "ept"] {
         assert!(v.get(absent).is_none(), "{absent} present");
     }
+    // the session has Dopplers: the velocity of the native line
+    let vel = s.outcome.velocity.as_ref().unwrap();
+    assert!((v["speed"].as_f64().unwrap() - vel.speed_mps()).abs() < 1e-4);
+    assert!((v["velN"].as_f64().unwrap() - vel.enu_mps.y).abs() < 1e-4);
+    let track = v["track"].as_f64().unwrap();
+    assert!((0.0..360.0).contains(&track));
+    assert!(v["eps"].as_f64().unwrap() > 0.0 && v["epc"].as_f64().unwrap() > 0.0);
 }
 
 #[test]

@@ -15,6 +15,7 @@ use crate::engine::{EpochOutcome, SatReport};
 use crate::gnss::constants::C_MPS;
 use crate::gnss::geodesy::Lla;
 use crate::integrity::raim::{Integrity, Suspect};
+use crate::nav::velocity::VelocityFix;
 use crate::nav::wls::Dop;
 use crate::obs::ReceiverFix;
 
@@ -35,6 +36,9 @@ pub struct Line {
     /// The receiver clock: the fix's, or the filter's (also while coasting).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub clock: Option<Clock>,
+    /// Velocity from the Dopplers, when the epoch has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<Velocity>,
     pub sats_used: usize,
     pub integrity: IntegrityFlags,
     /// Snapshot RAIM of the same epoch, beside the clock-aided one.
@@ -90,6 +94,45 @@ pub struct Clock {
     pub jump_ms: Option<i64>,
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub anomaly: bool,
+}
+
+/// The receiver's velocity and clock drift from the epoch's Dopplers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Velocity {
+    /// East, north, up, m/s.
+    pub enu_mps: [f64; 3],
+    pub sigma_enu_mps: [f64; 3],
+    /// Horizontal speed, m/s.
+    pub speed_mps: f64,
+    /// Direction of motion, degrees clockwise from true north, 0..360.
+    pub track_deg: f64,
+    /// Vertical speed, m/s, positive up.
+    pub climb_mps: f64,
+    /// Receiver clock drift seen by the Dopplers, m/s (c times s/s), and its sigma.
+    pub clock_drift_mps: f64,
+    pub clock_drift_sigma_mps: f64,
+    pub dopplers_used: usize,
+    pub dof: usize,
+    /// The Doppler the residual test left out.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub excluded: Option<u8>,
+}
+
+fn velocity(v: &VelocityFix) -> Velocity {
+    let mps = |x: f64| round(x, 4);
+    let sd = v.sigma_enu_mps();
+    Velocity {
+        enu_mps: [mps(v.enu_mps.x), mps(v.enu_mps.y), mps(v.enu_mps.z)],
+        sigma_enu_mps: [mps(sd.x), mps(sd.y), mps(sd.z)],
+        speed_mps: mps(v.speed_mps()),
+        track_deg: round(v.track_deg(), 2).rem_euclid(360.0),
+        climb_mps: mps(v.climb_mps()),
+        clock_drift_mps: mps(v.clock_drift_mps),
+        clock_drift_sigma_mps: mps(v.clock_drift_sigma_mps()),
+        dopplers_used: v.used.len(),
+        dof: v.dof,
+        excluded: v.excluded,
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -151,6 +194,7 @@ pub fn line(out: &EpochOutcome, leap_s: i32, receiver_fix: Option<&ReceiverFix>)
         fix: Text::Borrowed(if position.is_some() { "3d" } else { "none" }),
         mode: Text::Borrowed(out.mode.as_str()),
         clock: clock(out),
+        velocity: out.velocity.as_ref().ok().map(velocity),
         reason: out.fix.as_ref().err().map(|e| e.to_string()),
         sats_used: out.sats.iter().filter(|s| s.unused.is_none()).count(),
         integrity: integrity(&out.integrity, &out.excluded, &out.held_out),

@@ -12,6 +12,12 @@
 //!   `geoidSep`: a made-up geoid would be worse than none.
 //! - No `ept`: the time is the measurement epoch's tag, whose error is the receiver
 //!   clock bias (reported in the native JSON), not a statistic gpsd means by it.
+//! - Velocity (`speed`, `track`, `climb`, `velN`, `velE`, `velD`) from the Dopplers,
+//!   present only when the epoch has a velocity. Its accuracies are 95% like the
+//!   position's (gpsd_json(5)): `eps` 2.45 times the horizontal RMS sigma (the
+//!   speed's error can point any way at low speed, as `eph`), `epc` 1.96 sigma up,
+//!   `epd` the half-angle under which the 95% circle of the horizontal velocity is
+//!   seen from the origin (180 when that circle holds the origin: any direction).
 //! - GST's figures are 1-sigma, as in NMEA GST (shared with `nmea::gst`).
 //! - Numbers rounded as the native JSON line rounds them (`json.rs`).
 
@@ -24,6 +30,7 @@ use super::accuracy::{residual_rms_m, ErrorEllipse, CIRCLE_95, NORMAL_95, SPHERE
 use coastnav_core::engine::{EpochOutcome, SatReport};
 use coastnav_core::gnss::geodesy::Lla;
 use coastnav_core::gnss::time::iso8601;
+use coastnav_core::nav::velocity::VelocityFix;
 use coastnav_core::schema::{integrity as integrity_out, round, RowId, Text};
 
 /// The protocol version of gpsd 3.20-3.22 (gpsd.h: `GPSD_PROTO_MAJOR_VERSION` 3,
@@ -316,7 +323,7 @@ fn watch_update(argument: &str) -> Result<WatchUpdate, RequestError> {
     })
 }
 
-/// TPV: time, position and its 95% accuracies.
+/// TPV: time, position, velocity and their 95% accuracies.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Tpv {
     pub class: &'static str,
@@ -326,6 +333,49 @@ pub struct Tpv {
     pub leapseconds: i32,
     #[serde(flatten)]
     pub position: Option<TpvPosition>,
+    #[serde(flatten)]
+    pub velocity: Option<TpvVelocity>,
+}
+
+/// TPV's velocity fields (m/s, degrees) and their 95% accuracies.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TpvVelocity {
+    pub track: f64,
+    pub speed: f64,
+    pub climb: f64,
+    #[serde(rename = "velN")]
+    pub vel_n: f64,
+    #[serde(rename = "velE")]
+    pub vel_e: f64,
+    #[serde(rename = "velD")]
+    pub vel_d: f64,
+    pub eps: f64,
+    pub epd: f64,
+    pub epc: f64,
+}
+
+fn tpv_velocity(v: &VelocityFix) -> TpvVelocity {
+    // the ellipse of a velocity covariance: its "_m" figures are m/s here
+    let e = ErrorEllipse::from_cov_enu(&v.cov_enu);
+    let mps = |x: f64| round(x, 4);
+    let radius_95 = CIRCLE_95 * e.horizontal_sigma_m();
+    let speed = v.speed_mps();
+    let epd = if radius_95 < speed {
+        (radius_95 / speed).asin().to_degrees()
+    } else {
+        180.0
+    };
+    TpvVelocity {
+        track: round(v.track_deg(), 4).rem_euclid(360.0),
+        speed: mps(speed),
+        climb: mps(v.climb_mps()),
+        vel_n: mps(v.enu_mps.y),
+        vel_e: mps(v.enu_mps.x),
+        vel_d: mps(-v.enu_mps.z),
+        eps: mps(radius_95),
+        epd: round(epd, 2),
+        epc: mps(NORMAL_95 * e.sigma_up_m),
+    }
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -373,6 +423,8 @@ pub fn tpv(out: &EpochOutcome, leap_s: i32, device: &str) -> Tpv {
         mode: if position.is_some() { MODE_3D } else { MODE_NO_FIX },
         time: out.time.utc_rfc3339(leap_s),
         leapseconds: leap_s,
+        // a velocity belongs to a fix; the engine never gives one without
+        velocity: position.as_ref().and(out.velocity.as_ref().ok()).map(tpv_velocity),
         position,
     }
 }

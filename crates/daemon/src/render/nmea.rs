@@ -1,4 +1,4 @@
-//! NMEA 0183 (v4.10) sentences of one epoch: GGA, RMC, GSA, GSV, GST and GBS.
+//! NMEA 0183 (v4.10) sentences of one epoch: RMC, VTG, GGA, GSA, GSV, GST and GBS.
 //!
 //! Conventions (for gpsd and other NMEA readers):
 //! - Talker `GP`: our solutions are GPS L1 C/A only. NMEA 4.10 system ID 1 (GPS)
@@ -9,8 +9,10 @@
 //!   separation, as receivers without a geoid do. A `0.0` rather than an empty
 //!   separation matters: gpsd fills an empty one from its own geoid model and then
 //!   computes altHAE = our height + its separation, wrong by the geoid height.
-//! - RMC speed and course are empty: we solve no velocity, and `0.0` would claim
-//!   a measured standstill.
+//! - RMC and VTG speed (knots; VTG also km/h) and course (degrees true) are from the
+//!   Doppler velocity; without one they are empty (and VTG's mode `N`): `0.0`
+//!   would claim a measured standstill. No magnetic course: we ship no
+//!   declination model.
 //! - RMC's NMEA 4.10 navigational status carries RAIM: S (safe: RAIM available
 //!   and nothing detected), U (unsafe: a fault detected and not excluded, or a
 //!   protection level above its alert limit), C (caution: RAIM unavailable), V
@@ -24,6 +26,7 @@ use coastnav_core::engine::{EpochOutcome, SatReport};
 use coastnav_core::gnss::geodesy::Lla;
 use coastnav_core::gnss::time::Calendar;
 use coastnav_core::integrity::raim::{Integrity, Suspect};
+use coastnav_core::nav::velocity::VelocityFix;
 
 /// GPS-only talker.
 const TALKER: &str = "GP";
@@ -37,12 +40,17 @@ const GSV_PER_SENTENCE: usize = 4;
 const GSA_PRNS: usize = 12;
 /// Decimals of the minutes of latitude/longitude: 1e-5 min is 2 cm.
 const MINUTE_DECIMALS: u32 = 5;
+/// Metres per second in a knot (1 international nautical mile = 1852 m, per hour).
+const MPS_PER_KNOT: f64 = 1852.0 / 3600.0;
+/// Metres per second in a km/h.
+const MPS_PER_KMH: f64 = 1000.0 / 3600.0;
 
 /// Which sentences `sentences` writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct NmeaSet {
     pub gga: bool,
     pub rmc: bool,
+    pub vtg: bool,
     pub gsa: bool,
     pub gsv: bool,
     pub gst: bool,
@@ -53,6 +61,7 @@ impl NmeaSet {
     pub const ALL: NmeaSet = NmeaSet {
         gga: true,
         rmc: true,
+        vtg: true,
         gsa: true,
         gsv: true,
         gst: true,
@@ -69,10 +78,11 @@ impl Default for NmeaSet {
 /// A writer of one sentence kind (one or more sentences).
 type Writer = fn(&EpochOutcome, i32) -> String;
 
-/// The epoch's sentences, in the order RMC, GGA, GSA, GSV, GST, GBS.
+/// The epoch's sentences, in the order RMC, VTG, GGA, GSA, GSV, GST, GBS.
 pub fn sentences(out: &EpochOutcome, leap_s: i32, which: &NmeaSet) -> String {
-    let writers: [(bool, Writer); 6] = [
+    let writers: [(bool, Writer); 7] = [
         (which.rmc, rmc),
+        (which.vtg, |o, _| vtg(o)),
         (which.gga, gga),
         (which.gsa, |o, _| gsa(o)),
         (which.gsv, |o, _| gsv(o)),
@@ -115,19 +125,63 @@ pub fn gga(out: &EpochOutcome, leap_s: i32) -> String {
     frame(&body)
 }
 
-/// RMC: time, status, position, date, mode, navigational status.
+/// RMC: time, status, position, speed (knots), course (true), date, mode,
+/// navigational status.
 pub fn rmc(out: &EpochOutcome, leap_s: i32) -> String {
     let cal = utc(out, leap_s);
     let (time, date) = (hhmmss(&cal), ddmmyy(&cal));
     let body = match &out.fix {
-        Ok(f) => format!(
-            "{TALKER}RMC,{time},A,{},,,{date},,,A,{}",
-            lat_lon(&Lla::from_ecef(&f.ecef_m)),
-            navigational_status(out),
-        ),
+        Ok(f) => {
+            let (knots, course) = speed_course(out);
+            format!(
+                "{TALKER}RMC,{time},A,{},{knots},{course},{date},,,A,{}",
+                lat_lon(&Lla::from_ecef(&f.ecef_m)),
+                navigational_status(out),
+            )
+        }
         Err(_) => format!("{TALKER}RMC,{time},V,,,,,,,{date},,,N,V"),
     };
     frame(&body)
+}
+
+/// VTG: course over ground (true; magnetic empty), speed in knots and km/h, mode
+/// (`A` autonomous, `N` no velocity).
+pub fn vtg(out: &EpochOutcome) -> String {
+    let body = match velocity(out) {
+        Some(v) => format!(
+            "{TALKER}VTG,{:.2},T,,M,{:.3},N,{:.3},K,A",
+            course_deg(v),
+            v.speed_mps() / MPS_PER_KNOT,
+            v.speed_mps() / MPS_PER_KMH,
+        ),
+        None => format!("{TALKER}VTG,,T,,M,,N,,K,N"),
+    };
+    frame(&body)
+}
+
+/// The epoch's velocity, only beside a fix.
+fn velocity(out: &EpochOutcome) -> Option<&VelocityFix> {
+    out.fix.as_ref().ok().and(out.velocity.as_ref().ok())
+}
+
+/// The course as printed, degrees: 359.996 prints as 0.00, not 360.00.
+fn course_deg(v: &VelocityFix) -> f64 {
+    let c = (v.track_deg() * 100.0).round() / 100.0;
+    if c >= 360.0 {
+        0.0
+    } else {
+        c
+    }
+}
+
+/// RMC's speed (knots) and course fields, empty without a velocity.
+fn speed_course(out: &EpochOutcome) -> (String, String) {
+    velocity(out).map_or_else(Default::default, |v| {
+        (
+            format!("{:.3}", v.speed_mps() / MPS_PER_KNOT),
+            format!("{:.2}", course_deg(v)),
+        )
+    })
 }
 
 /// RMC's navigational status (NMEA 4.10): RAIM's verdict on the fix.
