@@ -1,7 +1,7 @@
 //! NMEA 0183 out to a serial port or a pty, for chart plotters and autopilots:
 //! `nmea_out = "/dev/ttyUSB1?baud=4800"` or `"pty:/run/coastnav/nmea"` (a new
 //! pseudo-terminal, its slave reachable through a symlink at that path). The
-//! sentences are those the gpsd NMEA watchers get (RMC, GGA, GSA, GSV, GST, GBS
+//! sentences are those the gpsd NMEA watchers get (RMC, VTG, GGA, GSA, GSV, GST, GBS
 //! each epoch, `publish::nmea`), written through a bounded outbox like any
 //! client's, but of [`NMEA_OUT_QUEUE`] epochs: a port too slow for them (4800
 //! baud carries 480 bytes/s, an epoch of 10 satellites ~550 bytes) loses the
