@@ -113,3 +113,34 @@ fn session_push_into_does_not_allocate() {
     assert_eq!(solutions, n, "one solution per epoch at once (no NAV-PVT in RINEX)");
     assert_eq!(allocated, 0, "{allocated} allocations in {n} session epochs");
 }
+
+/// With Dopplers (ZIMM's RINEX has none): the velocity solve and its residual
+/// test on the shipped static-tcxo session allocate nothing either.
+#[test]
+fn velocity_solve_does_not_allocate() {
+    use coastnav_core::obs::IngestEvent;
+
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("replay/static-tcxo.ubx.gz");
+    let (mut epochs, mut store) = (Vec::new(), NavStore::new());
+    for ev in coastnav_core::ingest::recording::UbxFile::open(&path).unwrap() {
+        match ev.unwrap() {
+            IngestEvent::Observations(o) if epochs.len() < 300 => epochs.push(o),
+            IngestEvent::Ephemeris(e) => {
+                store.insert(e);
+            }
+            _ => {}
+        }
+    }
+    let mut engine = Engine::default();
+    for o in &epochs[..10] {
+        engine.step(o, &store);
+    }
+    let before = allocations();
+    let velocities = epochs[10..]
+        .iter()
+        .filter(|o| engine.step(o, &store).velocity.is_ok())
+        .count();
+    let allocated = allocations() - before;
+    assert_eq!(velocities, epochs.len() - 10);
+    assert_eq!(allocated, 0, "{allocated} allocations in {velocities} steps with a velocity");
+}

@@ -744,6 +744,28 @@ fn real_gpsd_clients() {
             "TPV {t:?} not a solution"
         );
     }
+    // ... and their velocities: every line with a velocity has its TPV's speed and track
+    let speeds: Vec<(f64, f64, f64)> = lines
+        .iter()
+        .filter_map(|l| Some((l.fixed()?, l.velocity.as_ref()?)))
+        .map(|(p, v)| (p.lat_deg, v.speed_mps, v.track_deg))
+        .collect();
+    assert_eq!(speeds.len(), fixes.len(), "a velocity at every fix");
+    let mut with_speed = 0;
+    for o in objects.iter().filter(|o| o["class"] == "TPV" && o["mode"] == 3) {
+        let lat = o["lat"].as_f64().unwrap();
+        let Some(&(_, speed, track)) = speeds.iter().find(|s| (s.0 - lat).abs() < 1e-8) else {
+            continue;
+        };
+        assert!((o["speed"].as_f64().expect("TPV speed") - speed).abs() < 1e-3, "{o}");
+        let t = o["track"].as_f64().expect("TPV track");
+        assert!(
+            (0.0..360.0).contains(&t) && ((t - track + 180.0).rem_euclid(360.0) - 180.0).abs() < 0.01,
+            "{o}"
+        );
+        with_speed += 1;
+    }
+    assert!(with_speed > 0, "no TPV with a speed");
 }
 
 /// A real u-blox log (the cold-start recording's first 41 RAWX epochs with their
