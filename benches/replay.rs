@@ -88,5 +88,34 @@ fn zimm_replay(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, zimm_replay);
+/// The engine step on epochs with Dopplers (ZIMM's RINEX has no D1, so there the
+/// velocity solve stops at once): the first 600 epochs of the shipped static-tcxo
+/// session, its ephemerides loaded beforehand.
+fn tcxo_steps(c: &mut Criterion) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("replay/static-tcxo.ubx.gz");
+    let mut store = NavStore::new();
+    let mut epochs = Vec::new();
+    for ev in coastnav_core::ingest::recording::UbxFile::open(&path).unwrap() {
+        match ev.unwrap() {
+            coastnav_core::obs::IngestEvent::Observations(o) if epochs.len() < 600 => epochs.push(o),
+            coastnav_core::obs::IngestEvent::Ephemeris(e) => {
+                store.insert(e);
+            }
+            coastnav_core::obs::IngestEvent::Iono(k) => store.iono = Some(k),
+            _ => {}
+        }
+    }
+    let mut g = c.benchmark_group("tcxo");
+    g.throughput(Throughput::Elements(epochs.len() as u64));
+    g.sample_size(20);
+    g.bench_function("engine_step_only", |b| {
+        b.iter(|| {
+            let mut engine = Engine::default();
+            epochs.iter().filter(|o| engine.step(o, &store).fix.is_ok()).count()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, zimm_replay, tcxo_steps);
 criterion_main!(benches);

@@ -142,5 +142,8 @@ fn velocity_solve_does_not_allocate() {
         .count();
     let allocated = allocations() - before;
     assert_eq!(velocities, epochs.len() - 10);
-    assert_eq!(allocated, 0, "{allocated} allocations in {velocities} steps with a velocity");
+    assert_eq!(
+        allocated, 0,
+        "{allocated} allocations in {velocities} steps with a velocity"
+    );
 }

@@ -314,3 +314,62 @@ fn walk_log_agrees_with_the_receivers_velocity() {
     );
     assert!(r.median_norm_mps <= 0.1, "{}", r.median_norm_mps);
 }
+
+/// A satellite RAIM excluded from the position (fault-step: a pseudorange step on
+/// one satellite) is not in the velocity either, at the epoch of the exclusion and
+/// while it is held out.
+#[test]
+fn raim_excluded_satellites_are_left_out() {
+    use coastnav_core::integrity::raim::Suspect;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("replay");
+    let sols = replay(&dir.join("fault-step.ubx.gz"), &ReplayOptions::default());
+    let mut checked = 0;
+    for sol in &sols {
+        let o = &sol.outcome;
+        let mut out: Vec<u8> = o.held_out.to_vec();
+        out.extend(o.excluded.iter().filter_map(|s| match s {
+            Suspect::Satellite(p) => Some(*p),
+            Suspect::Clock => None,
+        }));
+        if out.is_empty() {
+            continue;
+        }
+        let v = o.velocity.as_ref().unwrap();
+        assert!(
+            v.used.iter().all(|p| !out.contains(p)),
+            "{:?} used, {out:?} out",
+            v.used
+        );
+        checked += 1;
+    }
+    eprintln!("fault-step: {checked} epochs with a satellite excluded or held out");
+    assert!(checked > 10, "{checked}");
+}
+
+/// A RINEX file without D1 (ZIMM: C1 L1 S1 ...): no velocity at any epoch, and the
+/// fixes as before.
+#[test]
+fn no_dopplers_no_velocity() {
+    let mut r = Replay::open(
+        &data("goGPS_MATLAB/zimm0010.21o.gz"),
+        &[data("nav-solutions_data/cbw10010.21n")],
+        &ReplayOptions::default(),
+    )
+    .unwrap();
+    let (mut fixes, mut epochs) = (0, 0);
+    r.run(|s| {
+        epochs += 1;
+        if s.outcome.fix.is_ok() {
+            fixes += 1;
+            assert_eq!(
+                s.outcome.velocity.as_ref().err(),
+                Some(&coastnav_core::nav::velocity::NoVelocity::TooFewDopplers(0))
+            );
+        }
+        assert!(s.outcome.velocity.is_err());
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(epochs, 2880);
+    assert!(fixes > 2000, "{fixes}");
+}
