@@ -10,12 +10,13 @@ use crate::gnss::constants::C_MPS;
 use crate::gnss::ephemeris::NavStore;
 use crate::gnss::time::GpsTime;
 use crate::integrity::raim::{Integrity, RaimTables, Suspect};
+use crate::integrity::stats::chi2_inv_upper;
 use crate::nav::clock::ClockModel;
 use crate::nav::filter::{ClockFilter, ClockState, FilterConfig, Prediction, MS_M};
 use crate::nav::measurement::{atmosphere, linearise, prepare, sagnac_range_m, Prepared, Unused};
 use crate::nav::oscillator::{Oscillator, OscillatorError};
 use crate::nav::smoothing::Smoother;
-use crate::nav::velocity::{self, NoVelocity, VelocityFix};
+use crate::nav::velocity::{self, DopplerTest, NoVelocity, VelocityFix};
 use crate::nav::wls::{solve, NoFix, Prior, Rejections, WlsFix};
 use crate::obs::{EpochObs, MAX_SV};
 
@@ -238,7 +239,16 @@ impl Engine {
             leap_s: obs.leap_s,
             mode: solved.mode,
             sats: report(obs, &prepared, &held, &fix, &rejected),
-            velocity: velocity::solve_epoch(fix.as_ref().ok(), &prepared, &obs.sats, &self.cfg),
+            velocity: velocity::solve_epoch(
+                fix.as_ref().ok(),
+                &prepared,
+                &obs.sats,
+                &self.cfg.model.error,
+                &DopplerTest {
+                    p_fa: self.cfg.raim.p_fa,
+                    chi2_inv_upper,
+                },
+            ),
             fix,
             clock: solved.clock,
             integrity,

@@ -12,10 +12,8 @@ use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
 use super::measurement::{sagnac_rate_mps, ErrorModel, Prepared};
 use super::wls::{WlsFix, NUNK};
-use crate::config::SolverConfig;
 use crate::gnss::constants::{C_MPS, L1_HZ, OMEGA_E_RADPS};
 use crate::gnss::ephemeris::SatState;
-use crate::integrity::stats::chi2_inv_upper;
 use crate::obs::{SatObs, MAX_SV};
 
 /// GPS L1 wavelength, m (IS-GPS-200 3.3.1.1: c / 1575.42 MHz).
@@ -92,6 +90,15 @@ impl VelocityFix {
     }
 }
 
+/// The residual test's settings: RAIM's false-alarm probability, and the chi-square
+/// quantile `chi2_inv_upper(p, dof)` (`integrity::stats`, a layer above `nav`: the
+/// engine hands it in).
+#[derive(Debug, Clone, Copy)]
+pub struct DopplerTest {
+    pub p_fa: f64,
+    pub chi2_inv_upper: fn(f64, usize) -> f64,
+}
+
 /// One linearised Doppler: z = h . [v_rx, c drift_rx] + noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct DopplerRow {
@@ -112,7 +119,8 @@ pub fn solve_epoch(
     fix: Option<&WlsFix>,
     prepared: &[Prepared],
     sats: &[SatObs],
-    cfg: &SolverConfig,
+    model: &ErrorModel,
+    test: &DopplerTest,
 ) -> Result<VelocityFix, NoVelocity> {
     let fix = fix.ok_or(NoVelocity::NoFix)?;
     let rows: Rows = fix
@@ -121,11 +129,11 @@ pub fn solve_epoch(
         .filter_map(|r| {
             let p = prepared.iter().find(|p| p.prn == r.prn)?;
             let doppler = sats.iter().find(|s| s.prn == r.prn)?.doppler_hz?;
-            doppler_row(p, doppler, &r.los, &fix.ecef_m, &cfg.model.error)
+            doppler_row(p, doppler, &r.los, &fix.ecef_m, model)
         })
         .collect();
     let fit = fit(&rows)?;
-    let threshold = |dof: usize| chi2_threshold(cfg.raim.p_fa, dof);
+    let threshold = |dof: usize| chi2_threshold(test, dof);
     if fit.dof == 0 || fit.statistic <= threshold(fit.dof) {
         return Ok(fit.into_fix(&rows, None, fix, threshold));
     }
@@ -283,15 +291,15 @@ impl Fit {
 }
 
 /// chi2_inv(1 - p_fa, dof), memoised: the inversion costs ~100 us, an epoch's
-/// solve a few. One slot per dof, valid for the p_fa it was computed for (engines
+/// solve ~1 us. One slot per dof, valid for the p_fa it was computed for (engines
 /// with different configurations share the table, each recomputes what it lacks).
-fn chi2_threshold(p_fa: f64, dof: usize) -> f64 {
+fn chi2_threshold(test: &DopplerTest, dof: usize) -> f64 {
     static TABLE: Mutex<[(f64, f64); MAX_SV + 1]> = Mutex::new([(f64::NAN, f64::NAN); MAX_SV + 1]);
     let dof = dof.clamp(1, MAX_SV);
     let mut table = TABLE.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
     let slot = &mut table[dof];
-    if slot.0 != p_fa {
-        *slot = (p_fa, chi2_inv_upper(p_fa, dof));
+    if slot.0 != test.p_fa {
+        *slot = (test.p_fa, (test.chi2_inv_upper)(test.p_fa, dof));
     }
     slot.1
 }
@@ -299,6 +307,19 @@ fn chi2_threshold(p_fa: f64, dof: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A stand-in for the chi-square quantile (the real one is `integrity::stats`',
+    /// a layer above): 20 + dof at 1e-5, monotone in both.
+    fn fake_chi2_inv_upper(p: f64, dof: usize) -> f64 {
+        -4.0 * p.log10() + dof as f64
+    }
+
+    fn test_at(p_fa: f64) -> DopplerTest {
+        DopplerTest {
+            p_fa,
+            chi2_inv_upper: fake_chi2_inv_upper,
+        }
+    }
 
     /// Satellites spread over the sky of a receiver on the equator at 0 E, each
     /// moving at 3 km/s, with the Dopplers a receiver moving at `v_rx` with clock
@@ -383,7 +404,7 @@ mod tests {
         sats[3].doppler_hz = sats[3].doppler_hz.map(|d| d + 10.0); // 1.9 m/s
         let r = rows(&rx, &prepared, &sats, &los);
         let all = fit(&r).unwrap();
-        assert!(all.statistic > chi2_threshold(1e-5, all.dof));
+        assert!(all.statistic > chi2_threshold(&test_at(1e-5), all.dof));
         let best = (0..r.len())
             .filter_map(|i| fit_without(&r, Some(i)).ok())
             .min_by(|a, b| a.statistic.total_cmp(&b.statistic))
@@ -419,10 +440,14 @@ mod tests {
     }
 
     #[test]
-    fn thresholds_are_the_chi_square_quantiles() {
-        assert!((chi2_threshold(1e-5, 1) - chi2_inv_upper(1e-5, 1)).abs() < 1e-12);
-        assert!((chi2_threshold(1e-3, 1) - chi2_inv_upper(1e-3, 1)).abs() < 1e-12);
-        assert!((chi2_threshold(1e-5, 4) - chi2_inv_upper(1e-5, 4)).abs() < 1e-12);
-        assert!(chi2_threshold(1e-5, 4) > chi2_threshold(1e-5, 1));
+    fn thresholds_are_memoised_per_false_alarm_probability() {
+        let (a, b) = (test_at(1e-5), test_at(1e-3));
+        let close = |x: f64, y: f64| (x - y).abs() < 1e-9;
+        assert!(close(chi2_threshold(&a, 1), 21.0));
+        assert!(close(chi2_threshold(&b, 1), 13.0));
+        assert!(close(chi2_threshold(&a, 1), 21.0));
+        assert!(close(chi2_threshold(&a, 4), 24.0));
+        // no redundancy is tested as one degree of freedom (never asked for)
+        assert!(close(chi2_threshold(&a, 0), 21.0));
     }
 }
