@@ -4,7 +4,7 @@
 //! sentences are those the gpsd NMEA watchers get (RMC, VTG, GGA, GSA, GSV, GST, GBS
 //! each epoch, `publish::nmea`), written through a bounded outbox like any
 //! client's, but of [`NMEA_OUT_QUEUE`] epochs: a port too slow for them (4800
-//! baud carries 480 bytes/s, an epoch of 10 satellites ~550 bytes) loses the
+//! baud carries 480 bytes/s, an epoch of 10 satellites ~600 bytes) loses the
 //! oldest, counted, rather than send a plotter positions minutes old, and
 //! never holds up the engine.
 //!
