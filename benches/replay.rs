@@ -114,6 +114,24 @@ fn tcxo_steps(c: &mut Criterion) {
             epochs.iter().filter(|o| engine.step(o, &store).fix.is_ok()).count()
         })
     });
+    // the velocity solve alone, on the last epoch's fix (its share of the step)
+    let mut engine = Engine::default();
+    let last = epochs.iter().map(|o| engine.step(o, &store)).last().unwrap();
+    let fix = last.fix.unwrap();
+    let o = epochs.last().unwrap();
+    let prepared: Vec<_> = o
+        .sats
+        .iter()
+        .filter_map(|s| coastnav_core::nav::measurement::prepare(s, &o.time, &store).ok())
+        .collect();
+    let test = coastnav_core::nav::velocity::DopplerTest {
+        p_fa: SolverConfig::default().raim.p_fa,
+        chi2_inv_upper: coastnav_core::integrity::stats::chi2_inv_upper,
+    };
+    let model = SolverConfig::default().model.error;
+    g.bench_function(format!("velocity_solve_only_{}_sats", fix.rows.len()), |b| {
+        b.iter(|| coastnav_core::nav::velocity::solve_epoch(Some(&fix), &prepared, &o.sats, &model, &test).is_ok())
+    });
     g.finish();
 }
 
