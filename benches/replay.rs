@@ -88,5 +88,52 @@ fn zimm_replay(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, zimm_replay);
+/// The engine step on epochs with Dopplers (ZIMM's RINEX has no D1, so there the
+/// velocity solve stops at once): the first 600 epochs of the shipped static-tcxo
+/// session, its ephemerides loaded beforehand.
+fn tcxo_steps(c: &mut Criterion) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("replay/static-tcxo.ubx.gz");
+    let mut store = NavStore::new();
+    let mut epochs = Vec::new();
+    for ev in coastnav_core::ingest::recording::UbxFile::open(&path).unwrap() {
+        match ev.unwrap() {
+            coastnav_core::obs::IngestEvent::Observations(o) if epochs.len() < 600 => epochs.push(o),
+            coastnav_core::obs::IngestEvent::Ephemeris(e) => {
+                store.insert(e);
+            }
+            coastnav_core::obs::IngestEvent::Iono(k) => store.iono = Some(k),
+            _ => {}
+        }
+    }
+    let mut g = c.benchmark_group("tcxo");
+    g.throughput(Throughput::Elements(epochs.len() as u64));
+    g.sample_size(20);
+    g.bench_function("engine_step_only", |b| {
+        b.iter(|| {
+            let mut engine = Engine::default();
+            epochs.iter().filter(|o| engine.step(o, &store).fix.is_ok()).count()
+        })
+    });
+    // the velocity solve alone, on the last epoch's fix (its share of the step)
+    let mut engine = Engine::default();
+    let last = epochs.iter().map(|o| engine.step(o, &store)).last().unwrap();
+    let fix = last.fix.unwrap();
+    let o = epochs.last().unwrap();
+    let prepared: Vec<_> = o
+        .sats
+        .iter()
+        .filter_map(|s| coastnav_core::nav::measurement::prepare(s, &o.time, &store).ok())
+        .collect();
+    let mut tables = coastnav_core::integrity::raim::RaimTables::new(&SolverConfig::default().raim);
+    let model = SolverConfig::default().model.error;
+    g.bench_function(format!("velocity_solve_only_{}_sats", fix.rows.len()), |b| {
+        b.iter(|| {
+            let mut threshold = |dof| tables.threshold(dof);
+            coastnav_core::nav::velocity::solve_epoch(Some(&fix), &prepared, &o.sats, &model, &mut threshold).is_ok()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, zimm_replay, tcxo_steps);
 criterion_main!(benches);

@@ -144,6 +144,7 @@ mod tests {
         ("solver.model.learning.min_scale", "0"),
         ("solver.model.learning.max_scale", "0.5"),
         ("solver.model.learning.prior_dof", "0"),
+        ("solver.model.error.sigma_doppler_mps", "0"),
         ("solver.raim.p_fa", "0.5"),
         ("solver.raim.p_md", "0"),
         ("solver.raim.hal_m", "0"),

@@ -16,6 +16,7 @@ use crate::nav::measurement::{atmosphere, linearise, prepare, sagnac_range_m, Pr
 use crate::nav::noise::NoiseScale;
 use crate::nav::oscillator::{Oscillator, OscillatorError};
 use crate::nav::smoothing::Smoother;
+use crate::nav::velocity::{self, NoVelocity, VelocityFix};
 use crate::nav::wls::{solve, NoFix, Prior, Rejections, WlsFix};
 use crate::obs::{EpochObs, MAX_SV};
 
@@ -90,6 +91,8 @@ pub struct EpochOutcome {
     /// Snapshot RAIM of the same epoch, when the engine runs the clock filter.
     pub integrity_snapshot: Option<SideIntegrity>,
     pub sats: ArrayVec<SatReport, MAX_SV>,
+    /// Velocity and clock drift from the Dopplers at the final fix.
+    pub velocity: Result<VelocityFix, NoVelocity>,
 }
 
 impl SideIntegrity {
@@ -248,6 +251,13 @@ impl Engine {
                 self.noise.learn(&obs.time, r.statistic, r.dof);
             }
         }
+        let velocity = velocity::solve_epoch(
+            fix.as_ref().ok(),
+            &prepared,
+            &obs.sats,
+            &self.cfg.model.error,
+            &mut |dof| self.raim.threshold(dof),
+        );
         let scale = self.noise.scale();
         let fix = fix.map(|f| f.with_reported_scale(scale));
         let clock = solved.clock.map(|c| ClockReport {
@@ -263,6 +273,7 @@ impl Engine {
             leap_s: obs.leap_s,
             mode: solved.mode,
             sats: report(obs, &prepared, &held, &fix, &rejected),
+            velocity,
             fix,
             clock,
             integrity,

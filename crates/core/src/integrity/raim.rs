@@ -138,7 +138,8 @@ impl RaimTables {
         self.threshold(1).sqrt()
     }
 
-    fn threshold(&mut self, dof: usize) -> f64 {
+    /// chi2_inv(1 - P_FA, dof), memoised.
+    pub fn threshold(&mut self, dof: usize) -> f64 {
         let p_fa = self.cfg.p_fa;
         *self.chi2[dof.min(MAX_SV)].get_or_insert_with(|| chi2_inv_upper(p_fa, dof.min(MAX_SV)))
     }

@@ -1,4 +1,5 @@
-//! Navigation solvers: the measurement model and the snapshot weighted least squares.
+//! Navigation solvers: the measurement model, the snapshot weighted least squares
+//! and the Doppler velocity.
 
 pub mod allan;
 pub mod clock;
@@ -7,4 +8,5 @@ pub mod measurement;
 pub mod noise;
 pub mod oscillator;
 pub mod smoothing;
+pub mod velocity;
 pub mod wls;
