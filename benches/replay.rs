@@ -83,7 +83,7 @@ fn zimm_replay(c: &mut Criterion) {
         b.iter(|| {
             k += 1;
             let pred = f.predict(&t0.add_s(k as f64)).unwrap();
-            f.update(&pred, &fix);
+            f.update(&pred, &fix, None);
         })
     });
 }

@@ -432,13 +432,16 @@ fn filter_clock_prediction_coverage() {
     for (name, dt, c, n) in &table {
         eprintln!("{name} coasting {dt:>3} s: {:.1}% of {n} inside 1.96 sigma", c * 100.0);
     }
-    // Measured: 97.6, 96.2, 95.0 and 93.5% at 1, 10, 60 and 300 s; cells 80-100%
-    // (the TCXO at 300 s the lowest). One hour holds only about a dozen
-    // independent 300-s errors, so single cells scatter (see the next test).
+    // Measured: 98.8, 97.5, 95.5 and 92.2% at 1, 10, 60 and 300 s (with the
+    // datasheet frequency accuracy as the drift's 1-sigma start: 97.6, 96.2, 95.0,
+    // 93.5%; the drift now starts from the Dopplers and a year's ageing, which
+    // the short horizons feel as a little caution); cells 80-100% (the TCXO at
+    // 300 s the lowest). One hour holds only about a dozen independent 300-s
+    // errors, so single cells scatter (see the next test).
     for dt in [1usize, 10, 60, 300] {
         let p = pooled(&table, dt);
         eprintln!("coasting {dt:>3} s: {:.1}% over the sessions", p * 100.0);
-        assert!((0.92..=0.98).contains(&p), "coasting {dt} s: {p}");
+        assert!((0.92..=0.99).contains(&p), "coasting {dt} s: {p}");
     }
     for (name, dt, c, _) in &table {
         assert!(*c >= 0.75, "{name} at {dt} s: {c}");
@@ -616,4 +619,76 @@ fn calibrated_real_clocks_never_harm() {
         assert!(cal.1 <= snap.1 * 1.01, "{name}: V95 {} vs {}", cal.1, snap.1);
         assert!(cal.0 <= snap.0 * 1.03, "{name}: V RMS {} vs {}", cal.0, snap.0);
     }
+}
+
+/// A CSAC whose frequency is 10x off its datasheet accuracy (5e-10 against 5e-11,
+/// as after months without calibration), white code noise 0.5 m and nothing
+/// else, the solver told so: the filter starts its drift from a year's ageing,
+/// not from the datasheet, so within 10 s of the first fix the clock is within
+/// 0.5 m and inside its 3 sigma, and it stays inside its 3 sigma. (Started from
+/// the datasheet as 1 sigma, on the shipped budget the drift error was 19 sigma
+/// for minutes and the clock 12.8 m off, 4.4 sigma, at 300 s.)
+#[test]
+fn converges_from_a_frequency_offset_ten_times_the_datasheet() {
+    let errors_only_code = "[errors]\ncode_noise_m = 0.5\nmultipath = false\nsis_sigma_m = 0.0\n\
+        iono_residual_vert_m = 0.0\ntropo_residual_zenith_m = 0.0\n";
+    let text = std::fs::read_to_string(replay_dir().join("static-csac.toml"))
+        .unwrap()
+        .replace("initial_drift_s_per_s = 1.0e-10", "initial_drift_s_per_s = 5.0e-10")
+        .replace("duration_s = 3600.0", "duration_s = 600.0");
+    let text = text[..text.find("[errors]").unwrap()].to_string() + errors_only_code;
+    let sim = simulate(&toml::from_str(&text).unwrap(), &replay_dir()).unwrap();
+    let mut solver = tuned();
+    solver.model.error.sigma_ura_m = Some(0.01);
+    solver.model.error.sigma_noise_m = 0.5;
+    solver.model.sigma_iono_vert_m = Some(0.0);
+    let sols = run(&sim.ubx, engine_full("csac", solver, 0.0));
+    let errors: Vec<(f64, f64)> = sols
+        .iter()
+        .zip(&sim.epochs)
+        .filter_map(|(s, rec)| {
+            let c = s.outcome.clock?.state;
+            Some((c.bias_m - C_MPS * rec.clock_bias_s, c.bias_sigma_m))
+        })
+        .collect();
+    let (err_10, sigma_10) = errors[10];
+    let outside = errors.iter().filter(|(e, s)| e.abs() > 3.0 * s).count();
+    eprintln!(
+        "10 s after the first fix: clock error {err_10:.2} m, sigma {sigma_10:.2} m; {outside} of {} epochs beyond 3 sigma",
+        errors.len()
+    );
+    assert!(err_10.abs() < 0.5 && err_10.abs() <= 3.0 * sigma_10);
+    assert!(
+        outside <= errors.len() / 100,
+        "{outside} of {} epochs beyond 3 sigma",
+        errors.len()
+    );
+}
+
+/// `filter.doppler_drift`: every epoch's Doppler drift measures the clock's drift,
+/// which is what a TCXO lacks (white errors, the static-tcxo sky): vertical RMS
+/// 36% below snapshot where the bias alone gives 1% (measured).
+#[test]
+fn doppler_drift_makes_a_tcxo_pay_off() {
+    let text = common::whiten(&std::fs::read_to_string(replay_dir().join("static-tcxo.toml")).unwrap());
+    let sim = simulate(&toml::from_str(&text).unwrap(), &replay_dir()).unwrap();
+    let frame = EnuFrame::at(Vector3::from(sim.truth.static_ecef_m.unwrap()));
+    let v_rms = |sols: &[Solution]| {
+        let up: Vec<f64> = sols
+            .iter()
+            .filter_map(|s| s.outcome.fix.as_ref().ok())
+            .map(|f| frame.enu_of_point(&f.ecef_m).z)
+            .collect();
+        (up.iter().map(|u| u * u).sum::<f64>() / up.len() as f64).sqrt()
+    };
+    let snap = v_rms(&run(&sim.ubx, engine_with("none", tuned())));
+    let filter = FilterConfig {
+        oscillator: "tcxo-low".into(),
+        error_correlation_s: 0.0,
+        doppler_drift: true,
+        ..Default::default()
+    };
+    let aided = v_rms(&run(&sim.ubx, Engine::from_config(tuned(), &filter).unwrap()));
+    eprintln!("white errors, tcxo-low with Doppler drift: V RMS {aided:.2} m, snapshot {snap:.2} m");
+    assert!(aided < 0.8 * snap, "{aided} vs {snap}");
 }

@@ -11,7 +11,7 @@ use crate::gnss::ephemeris::NavStore;
 use crate::gnss::time::GpsTime;
 use crate::integrity::raim::{Integrity, RaimTables, Suspect};
 use crate::nav::clock::ClockModel;
-use crate::nav::filter::{ClockFilter, ClockState, FilterConfig, Prediction, MS_M};
+use crate::nav::filter::{ClockFilter, ClockState, DriftMeasurement, FilterConfig, Prediction, MS_M};
 use crate::nav::measurement::{atmosphere, linearise, prepare, sagnac_range_m, Prepared, Unused};
 use crate::nav::noise::NoiseScale;
 use crate::nav::oscillator::{Oscillator, OscillatorError};
@@ -119,8 +119,10 @@ pub struct Engine {
     /// Last solution [x, y, z, c dt]: the next Gauss-Newton start.
     last: Option<Vector4<f64>>,
     held_out: HoldOut,
-    /// The learnt scale of the reported accuracy sigmas.
+    /// The learnt scale of the reported accuracy sigmas, and whether it was learnt
+    /// with the broadcast ionosphere.
     noise: NoiseScale,
+    iono_known: bool,
 }
 
 impl Default for Engine {
@@ -142,6 +144,8 @@ struct Solved {
     checked: Result<Checked, NoFix>,
     clock: Option<ClockReport>,
     side: Option<SideIntegrity>,
+    /// The velocity, when the solve needed it already (the filter's drift).
+    velocity: Option<Result<VelocityFix, NoVelocity>>,
 }
 
 impl Engine {
@@ -167,6 +171,7 @@ impl Engine {
             last: None,
             held_out: HoldOut::default(),
             noise: NoiseScale::new(cfg.model.learning),
+            iono_known: false,
         }
     }
 
@@ -214,8 +219,12 @@ impl Engine {
             Some(pred) => self.aided(pred, &prepared, obs, nav, &mut solve_rejected),
             None => {
                 let checked = self.snapshot(&prepared, obs, nav, &mut solve_rejected);
+                let velocity = self.velocity(checked.as_ref().ok().map(|c| &c.fix), &prepared, obs);
                 if let (Some(f), Ok(c)) = (self.filter.as_mut(), &checked) {
                     f.init(&c.fix, obs.time);
+                    if let Some(d) = drift_of(&velocity) {
+                        f.measure_drift(&d);
+                    }
                 }
                 let side = self.filter.as_ref().and(checked.as_ref().ok()).map(|c| SideIntegrity {
                     integrity: c.integrity,
@@ -226,8 +235,13 @@ impl Engine {
                     checked,
                     clock: None,
                     side,
+                    velocity: Some(velocity),
                 }
             }
+        };
+        let velocity = match solved.velocity {
+            Some(v) => v,
+            None => self.velocity(solved.checked.as_ref().ok().map(|c| &c.fix), &prepared, obs),
         };
         rejected.extend(solve_rejected);
         let (fix, integrity, excluded) = match solved.checked {
@@ -237,6 +251,12 @@ impl Engine {
         self.hold_out(&excluded, &mut rejected, &obs.time);
         if let Ok(f) = &fix {
             self.review_held(&held, f, &obs.time, nav);
+        }
+        // the model changes when the broadcast ionosphere arrives (the uncorrected
+        // sigma is metres larger): what was learnt of the old one does not carry
+        if self.iono_known != nav.iono.is_some() {
+            self.iono_known = nav.iono.is_some();
+            self.noise = NoiseScale::new(self.cfg.model.learning);
         }
         // a fix that passed its test tells the scale of the nominal errors: the
         // satellites' own (snapshot) test, for the clock row's variance is the
@@ -251,13 +271,6 @@ impl Engine {
                 self.noise.learn(&obs.time, r.statistic, r.dof);
             }
         }
-        let velocity = velocity::solve_epoch(
-            fix.as_ref().ok(),
-            &prepared,
-            &obs.sats,
-            &self.cfg.model.error,
-            &mut |dof| self.raim.threshold(dof),
-        );
         let scale = self.noise.scale();
         let fix = fix.map(|f| f.with_reported_scale(scale));
         let clock = solved.clock.map(|c| ClockReport {
@@ -281,6 +294,17 @@ impl Engine {
             held_out: self.held_out.prns().collect(),
             integrity_snapshot: solved.side,
         }
+    }
+
+    /// Velocity and clock drift from the Dopplers at the epoch's final fix.
+    fn velocity(
+        &mut self,
+        fix: Option<&WlsFix>,
+        prepared: &[Prepared],
+        obs: &EpochObs,
+    ) -> Result<VelocityFix, NoVelocity> {
+        let model = self.cfg.model.error;
+        velocity::solve_epoch(fix, prepared, &obs.sats, &model, &mut |dof| self.raim.threshold(dof))
     }
 
     /// Satellites excluded at this epoch stay out of the next ones.
@@ -404,11 +428,13 @@ impl Engine {
             solved.side = side;
             return solved;
         }
+        let velocity = self.velocity(checked.as_ref().ok().map(|c| &c.fix), prepared, obs);
         let filter = self.filter.as_mut().expect("filter");
         // a fault detected and not excluded must not be learnt: the clock coasts
         let state = match &checked {
             Ok(c) if !matches!(c.integrity, Integrity::Available(r) if r.fault_detected) => {
-                filter.update(&pred, &c.fix);
+                let drift = drift_of(&velocity).filter(|_| filter.config().doppler_drift);
+                filter.update(&pred, &c.fix, drift.as_ref());
                 filter.clock_state(&pred)
             }
             _ => pred.coasting_state(),
@@ -423,6 +449,7 @@ impl Engine {
             checked,
             clock: Some(report),
             side,
+            velocity: Some(velocity),
         }
     }
 
@@ -467,6 +494,7 @@ impl Engine {
             checked,
             clock: Some(report),
             side: None,
+            velocity: None,
         }
     }
 
@@ -505,6 +533,14 @@ impl Engine {
             rejected,
         )
     }
+}
+
+/// The Dopplers' drift as the filter takes it.
+fn drift_of(velocity: &Result<VelocityFix, NoVelocity>) -> Option<DriftMeasurement> {
+    velocity.as_ref().ok().map(|v| DriftMeasurement {
+        drift_mps: v.clock_drift_mps,
+        var_m2ps2: v.clock_drift_var_m2ps2,
+    })
 }
 
 /// The clock row's normalised residual in the aided fix: (prior - estimate) over

@@ -36,6 +36,11 @@ use crate::nav::oscillator::Oscillator;
 /// Speed of light (m/s): fractional frequency to m/s, seconds to metres.
 const C: f64 = 299_792_458.0;
 const C2: f64 = C * C;
+/// The frequency sigma a filter starts from at least: about a year of ageing of
+/// an atomic-grade or oven oscillator (SA.45s CSAC datasheet: <= 9e-10 per
+/// month; a typical OCXO 1e-8 per year), whatever its datasheet accuracy at
+/// shipment. TCXO classes (1e-6 and more) start from their own accuracy.
+pub const FREQUENCY_START_SIGMA: f64 = 1e-8;
 
 /// Default drift averaging time (s): the simulator's and the filter's 1-s epoch.
 const DEFAULT_DRIFT_AVERAGING_S: f64 = 1.0;
@@ -80,6 +85,15 @@ impl ClockModel {
         );
         self.drift_averaging_s = tau_d_s;
         self
+    }
+
+    /// How far a frequency measured over `tau_s` (a Doppler: the carrier loop's
+    /// averaging time) strays from the frequency states, (m/s)^2: white FM's mean
+    /// over tau, h0 / (2 tau), which the states do not carry (it is on the phase),
+    /// and flicker FM's share at short averaging times, 2 ln 2 h_-1 (its Allan
+    /// variance), times c^2.
+    pub fn frequency_jitter_var_m2ps2(&self, tau_s: f64) -> f64 {
+        C2 * (self.h0 / (2.0 * tau_s) + 2.0 * std::f64::consts::LN_2 * self.h_minus_1)
     }
 
     /// The drift averaging time (s), see [`ClockModel::with_drift_averaging_s`].
@@ -203,11 +217,13 @@ impl ClockModel {
     }
 
     /// Initial covariance of the deterministic pair [b_d, d_d] (m^2, m^2/s^2):
-    /// `diag(bias_sigma_m^2, (c frequency_accuracy)^2)`, uncorrelated. The
-    /// bias sigma is the snapshot fix's clock sigma (m); the drift sigma is
-    /// the oscillator class's 1-sigma frequency accuracy in m/s.
+    /// `diag(bias_sigma_m^2, drift_sigma^2)`, uncorrelated. The bias sigma is the
+    /// snapshot fix's clock sigma (m). The drift sigma is the class's frequency
+    /// accuracy but never below a year's ageing ([`FREQUENCY_START_SIGMA`]): a
+    /// datasheet says how far off the oscillator was when it shipped, not where it
+    /// is now, so the first fixes (or the Doppler) measure the drift.
     pub fn deterministic_prior(&self, bias_sigma_m: f64) -> Matrix2<f64> {
-        let drift_sigma = C * self.frequency_accuracy;
+        let drift_sigma = C * self.frequency_accuracy.max(FREQUENCY_START_SIGMA);
         Matrix2::new(bias_sigma_m * bias_sigma_m, 0.0, 0.0, drift_sigma * drift_sigma)
     }
 
@@ -450,6 +466,10 @@ mod tests {
         let drift = C * osc.frequency_accuracy; // 2e-6 -> about 600 m/s
         assert_eq!(p, Matrix2::new(9.0, 0.0, 0.0, drift * drift));
         assert!((drift - 599.584916).abs() < 1e-6);
+        // a CSAC's datasheet (5e-11) is no start: a year of ageing is
+        let csac = Oscillator::preset("csac").unwrap();
+        let p = ClockModel::from_oscillator(&csac).deterministic_prior(3.0);
+        assert!((p[(1, 1)].sqrt() - C * FREQUENCY_START_SIGMA).abs() < 1e-9);
     }
 
     /// The flicker coasting variance grows like dt^2 ln dt, summed Q steps like

@@ -52,6 +52,12 @@ const CM: usize = 7;
 pub const MS_M: f64 = C_MPS * 1e-3;
 /// Position variance that stands for "unknown" in snapshot mode, m^2.
 const UNKNOWN_POS_VAR_M2: f64 = 1e10;
+/// The time a receiver's Doppler averages the carrier frequency over, s: a carrier
+/// loop of 10-15 Hz noise bandwidth, ~1 / (4 B_L) (Kaplan & Hegarty, Understanding
+/// GPS, 3rd ed., 8.6). The oscillator's white FM over it is in every Doppler: on
+/// ESBC the Dopplers' drift scatters by 0.1 m/s from epoch to epoch where the
+/// station's calibrated h0 predicts 0.12 m/s at 20 ms (0.017 m/s at 1 s).
+const DOPPLER_AVERAGING_S: f64 = 0.02;
 /// An interval this much longer than the usual one is a gap: coast across it.
 const GAP_FACTOR: f64 = 1.5;
 /// Variance of the common-mode state when errors are white (never observed), m^2:
@@ -131,6 +137,12 @@ pub struct FilterConfig {
     /// to the next (receiver tracking noise); the rest is correlated. Only used when
     /// `error_correlation_s` > 0.
     pub white_error_fraction: f64,
+    /// Every epoch's Doppler drift is a measurement of the clock drift (it always
+    /// starts the filter's drift). Off by default: measured, it takes a TCXO's
+    /// benefit on white-error sessions from -1% to -36% in vertical RMS, but on
+    /// ESBC (30-s epochs, a calibrated station clock) it costs +7.5%, not yet
+    /// understood.
+    pub doppler_drift: bool,
 }
 
 impl Default for FilterConfig {
@@ -145,6 +157,7 @@ impl Default for FilterConfig {
             error_correlation_s: 300.0,
             // tracking noise (0.36 m, DO-229) against a 1.5-3 m single-frequency budget
             white_error_fraction: 0.1,
+            doppler_drift: false,
         }
     }
 }
@@ -259,6 +272,14 @@ fn combination(x: &State, p: &Cov, idx: &[usize]) -> (f64, f64) {
     let mean = idx.iter().map(|&i| x[i]).sum();
     let var = idx.iter().flat_map(|&i| idx.iter().map(move |&j| p[(i, j)])).sum();
     (mean, var)
+}
+
+/// The receiver clock drift as the epoch's Dopplers measure it
+/// (`nav::velocity`): c times the frequency offset, m/s, and its variance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriftMeasurement {
+    pub drift_mps: f64,
+    pub var_m2ps2: f64,
 }
 
 /// What the filter reports about the clock at an epoch.
@@ -504,9 +525,22 @@ impl ClockFilter {
         }
     }
 
+    /// The drift as the Dopplers measure it, at the last update (a start from a
+    /// fix: the first fixes would take tens of seconds to tell the drift).
+    pub fn measure_drift(&mut self, d: &DriftMeasurement) {
+        let h = drift_row();
+        // the Doppler's own noise and the oscillator's jitter over its averaging time
+        let r = d.var_m2ps2 + self.model.frequency_jitter_var_m2ps2(DOPPLER_AVERAGING_S);
+        let k = gain(self.weighed(&self.p, &self.p_int), &h, r);
+        self.x += k * (d.drift_mps - h.dot(&self.x));
+        self.p = joseph(&self.p, &k, &h, r);
+        self.p_int = joseph(&self.p_int, &k, &h, r);
+    }
+
     /// Update with the epoch's clock-aided fix: each satellite row in turn, scalar
-    /// Joseph form, linearised at the fix.
-    pub fn update(&mut self, pred: &Prediction, fix: &WlsFix) {
+    /// Joseph form, linearised at the fix; then the Dopplers' drift, when there is
+    /// one (it is independent of the pseudoranges' errors).
+    pub fn update(&mut self, pred: &Prediction, fix: &WlsFix, drift: Option<&DriftMeasurement>) {
         let mut x = pred.x;
         let (mut p, mut p_int) = (pred.p, pred.p_int);
         if self.cfg.position_model == PositionModel::Snapshot {
@@ -556,6 +590,9 @@ impl ClockFilter {
         self.p = p;
         self.p_int = p_int;
         self.t = Some(pred.t);
+        if let Some(d) = drift {
+            self.measure_drift(d);
+        }
     }
 
     /// A receiver clock step of `k` whole milliseconds: moves the deterministic bias
@@ -639,6 +676,14 @@ fn measurement_map() -> SMatrix<f64, 4, NX> {
 /// b_s + b_d's variance from the clock block.
 fn total_clock_var(p: &Matrix4<f64>) -> f64 {
     p[(0, 0)] + p[(2, 2)] + 2.0 * p[(0, 2)]
+}
+
+/// The Dopplers see the total drift d_s + d_d.
+fn drift_row() -> State {
+    let mut h = State::zeros();
+    h[DS] = 1.0;
+    h[DD] = 1.0;
+    h
 }
 
 /// What the epoch's rows give the clock block with the position unknown: a
