@@ -82,6 +82,16 @@ fn run(ubx: &[u8], engine: Engine) -> Vec<Solution> {
     out
 }
 
+/// Vertical RMS of the fixes against the truth at the origin of `frame`, m.
+fn vertical_rms(sols: &[Solution], frame: &EnuFrame) -> f64 {
+    let up: Vec<f64> = sols
+        .iter()
+        .filter_map(|s| s.outcome.fix.as_ref().ok())
+        .map(|f| frame.enu_of_point(&f.ecef_m).z)
+        .collect();
+    (up.iter().map(|u| u * u).sum::<f64>() / up.len() as f64).sqrt()
+}
+
 fn shipped(name: &str) -> (Scenario, SimOutput) {
     let s = Scenario::load(&replay_dir().join(format!("{name}.toml"))).unwrap();
     let out = simulate(&s, &replay_dir()).unwrap();
@@ -316,16 +326,8 @@ fn default_oscillator_never_harms() {
         let (_, sim) = shipped(name);
         let truth = Vector3::from(sim.truth.static_ecef_m.unwrap());
         let frame = EnuFrame::at(truth);
-        let rms = |sols: &[Solution]| {
-            let up: Vec<f64> = sols
-                .iter()
-                .filter_map(|s| s.outcome.fix.as_ref().ok())
-                .map(|f| frame.enu_of_point(&f.ecef_m).z)
-                .collect();
-            (up.iter().map(|u| u * u).sum::<f64>() / up.len() as f64).sqrt()
-        };
-        let snap = rms(&run(&sim.ubx, engine("none")));
-        let aided = rms(&run(&sim.ubx, engine("tcxo-unknown")));
+        let snap = vertical_rms(&run(&sim.ubx, engine("none")), &frame);
+        let aided = vertical_rms(&run(&sim.ubx, engine("tcxo-unknown")), &frame);
         eprintln!("{name}: vertical RMS snapshot {snap:.3} m, default clock-aided {aided:.3} m");
         assert!(aided <= snap * 1.02, "{name}");
     }
@@ -673,22 +675,14 @@ fn doppler_drift_makes_a_tcxo_pay_off() {
     let text = common::whiten(&std::fs::read_to_string(replay_dir().join("static-tcxo.toml")).unwrap());
     let sim = simulate(&toml::from_str(&text).unwrap(), &replay_dir()).unwrap();
     let frame = EnuFrame::at(Vector3::from(sim.truth.static_ecef_m.unwrap()));
-    let v_rms = |sols: &[Solution]| {
-        let up: Vec<f64> = sols
-            .iter()
-            .filter_map(|s| s.outcome.fix.as_ref().ok())
-            .map(|f| frame.enu_of_point(&f.ecef_m).z)
-            .collect();
-        (up.iter().map(|u| u * u).sum::<f64>() / up.len() as f64).sqrt()
-    };
-    let snap = v_rms(&run(&sim.ubx, engine_with("none", tuned())));
+    let snap = vertical_rms(&run(&sim.ubx, engine_with("none", tuned())), &frame);
     let filter = FilterConfig {
         oscillator: "tcxo-low".into(),
         error_correlation_s: 0.0,
         doppler_drift: true,
         ..Default::default()
     };
-    let aided = v_rms(&run(&sim.ubx, Engine::from_config(tuned(), &filter).unwrap()));
+    let aided = vertical_rms(&run(&sim.ubx, Engine::from_config(tuned(), &filter).unwrap()), &frame);
     eprintln!("white errors, tcxo-low with Doppler drift: V RMS {aided:.2} m, snapshot {snap:.2} m");
     assert!(aided < 0.8 * snap, "{aided} vs {snap}");
 }
