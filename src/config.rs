@@ -165,6 +165,7 @@ mod tests {
         ("solver.araim.b_nom_m", "-0.75"),
         ("solver.araim.pl_tolerance_m", "0"),
         ("filter.random_walk_m_per_sqrt_s", "0"),
+        ("filter.acceleration_mps2", "0"),
         ("filter.jump_tolerance_m", "150000"),
         ("filter.anomaly_sigmas", "1"),
         ("filter.error_correlation_s", "1e308"),

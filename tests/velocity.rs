@@ -12,6 +12,7 @@ use coastnav_core::gnss::ephemeris::{GpsEphemeris, NavStore, SatState};
 use coastnav_core::gnss::geodesy::EnuFrame;
 use coastnav_core::gnss::time::GpsTime;
 use coastnav_core::ingest::rinex::nav::read_nav;
+use coastnav_core::nav::filter::{FilterConfig, PositionModel};
 use coastnav_core::nav::velocity::range_rate_mps;
 use coastnav_core::replay::{Replay, ReplayOptions};
 use coastnav_core::session::Solution;
@@ -372,4 +373,51 @@ fn no_dopplers_no_velocity() {
     .unwrap();
     assert_eq!(epochs, 2880);
     assert!(fixes > 2000, "{fixes}");
+}
+
+/// The constant-velocity position model on the moving receiver (20 m/s round a
+/// square, turns and a climb, then parked), white errors and the solver told
+/// the simulator's budget: the position moves with the Doppler velocity between
+/// epochs, so each fix has a position prior and the 3D error is smaller than
+/// snapshot's (measured 4.17 against 4.70 m; with the shipped sessions'
+/// minutes-correlated errors it is 6.27 against 5.64 m: see the config file).
+#[test]
+fn constant_velocity_model_beats_snapshot_on_a_moving_receiver() {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("replay/static-tcxo.toml")).unwrap();
+    let receiver = "[receiver]\nlat_deg = 46.8771\nlon_deg = 7.4653\nheight_m = 956.0\n\
+        waypoints = [[46.8951, 7.4653, 956.0], [46.8951, 7.49158, 1056.0], [46.8771, 7.49158, 1056.0], [46.8771, 7.4653, 956.0]]\n\
+        speed_mps = 20.0\n";
+    let start = text.find("[receiver]").unwrap();
+    let end = start + text[start..].find("\n[").unwrap() + 1;
+    let text = common::whiten(&format!("{}{receiver}{}", &text[..start], &text[end..]))
+        .replace("duration_s = 3600.0", "duration_s = 480.0");
+    let s: Scenario = toml::from_str(&text).unwrap();
+    let sim = simulate(&s, Path::new(".")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("moving.ubx");
+    std::fs::write(&path, &sim.ubx).unwrap();
+    let rms_3d = |model: PositionModel| {
+        let opts = ReplayOptions {
+            solver: common::sim_budget_solver(),
+            filter: FilterConfig {
+                oscillator: "tcxo-low".into(),
+                position_model: model,
+                error_correlation_s: 0.0,
+                ..Default::default()
+            },
+        };
+        let errors: Vec<f64> = replay(&path, &opts)
+            .iter()
+            .filter_map(|sol| {
+                let f = sol.outcome.fix.as_ref().ok()?;
+                let truth = sim.epochs.iter().find(|e| e.t_rx == sol.outcome.time)?;
+                Some((f.ecef_m - truth.rx_ecef_m).norm_squared())
+            })
+            .collect();
+        assert!(errors.len() >= 470, "{model:?}: {} fixes", errors.len());
+        (errors.iter().sum::<f64>() / errors.len() as f64).sqrt()
+    };
+    let (snap, cv) = (rms_3d(PositionModel::Snapshot), rms_3d(PositionModel::ConstantVelocity));
+    eprintln!("moving receiver: 3D RMS snapshot {snap:.2} m, constant-velocity {cv:.2} m");
+    assert!(cv < snap, "constant-velocity {cv} vs snapshot {snap}");
 }

@@ -243,6 +243,14 @@ impl Engine {
             Some(v) => v,
             None => self.velocity(solved.checked.as_ref().ok().map(|c| &c.fix), &prepared, obs),
         };
+        if let Some(f) = self.filter.as_mut() {
+            f.set_velocity(
+                velocity
+                    .as_ref()
+                    .ok()
+                    .map(|v| (v.ecef_mps, v.cov.fixed_view::<3, 3>(0, 0).into_owned())),
+            );
+        }
         rejected.extend(solve_rejected);
         let (fix, integrity, excluded) = match solved.checked {
             Ok(c) => (Ok(c.fix), c.integrity, c.excluded),
@@ -398,19 +406,36 @@ impl Engine {
                 return self.restart_clock(&pred, prepared, obs, nav, rejected);
             }
         }
-        let prior = filter.prior(&pred);
+        let mut prior = filter.prior(&pred);
         let anomaly_sigmas = filter.config().anomaly_sigmas;
         let start = Vector4::new(pred.x[0], pred.x[1], pred.x[2], prior.mean[3]);
         let start = if self.last.is_some() { start } else { Vector4::zeros() };
-        let fix = solve(
-            prepared,
-            &obs.time,
-            start,
-            nav.iono.as_ref(),
-            self.cfg.wls(),
-            Some(&prior),
-            rejected,
-        );
+        let solve_with = |prior: &Prior, rejected: &mut Rejections| {
+            solve(
+                prepared,
+                &obs.time,
+                start,
+                nav.iono.as_ref(),
+                self.cfg.wls(),
+                Some(prior),
+                rejected,
+            )
+        };
+        let mut fix = solve_with(&prior, rejected);
+        if fix
+            .as_ref()
+            .is_ok_and(|f| position_prior_distance2(f, &prior) > anomaly_sigmas * anomaly_sigmas)
+        {
+            // the position model is wrong here (a turn, a stop): the satellites decide,
+            // the clock prior stays
+            tracing::info!(
+                tow_s = obs.time.tow_s,
+                "predicted position inconsistent with the satellites: not used"
+            );
+            pred.forget_position();
+            prior = Prior::clock(prior.mean[3], prior.clock_var());
+            fix = solve_with(&prior, rejected);
+        }
         if let Ok(f) = &fix {
             if let Some(w) = clock_row_residual(f, &prior).filter(|w| w.abs() > anomaly_sigmas) {
                 tracing::warn!(
@@ -533,6 +558,21 @@ impl Engine {
             rejected,
         )
     }
+}
+
+/// The squared Mahalanobis distance of the position prior (a position model's
+/// prediction) from the aided fix, over their difference's covariance under the
+/// estimate's weights; 0 with a clock-only prior or no usable covariance.
+fn position_prior_distance2(fix: &WlsFix, prior: &Prior) -> f64 {
+    if prior.rows < 4 {
+        return 0.0;
+    }
+    let Some(prior_cov) = prior.info.try_inverse() else {
+        return 0.0;
+    };
+    let s = prior_cov.fixed_view::<3, 3>(0, 0) - fix.cov_w.fixed_view::<3, 3>(0, 0);
+    let d = prior.mean.xyz() - fix.ecef_m;
+    s.try_inverse().map_or(0.0, |inv| d.dot(&(inv * d)).max(0.0))
 }
 
 /// The Dopplers' drift as the filter takes it.

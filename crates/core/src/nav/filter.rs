@@ -26,7 +26,7 @@
 //! shipped sessions: clock prediction coverage 95.0-97.6% at 1-300 s (deflation:
 //! 98-100% at 1-60 s).
 
-use nalgebra::{Matrix2, Matrix4, SMatrix, SVector, Vector4};
+use nalgebra::{Matrix2, Matrix3, Matrix4, SMatrix, SVector, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::clock::ClockModel;
@@ -74,11 +74,14 @@ pub enum PositionModel {
     RandomWalk,
     /// Does not move.
     Static,
+    /// Moves at the epoch's Doppler velocity, with white acceleration
+    /// `acceleration_mps2` (vehicles, boats).
+    ConstantVelocity,
 }
 
 impl PositionModel {
     /// Every model with its name (as in the config file) and what it means.
-    pub const ALL: [(PositionModel, &'static str, &'static str); 3] = [
+    pub const ALL: [(PositionModel, &'static str, &'static str); 4] = [
         (
             PositionModel::Snapshot,
             "snapshot",
@@ -90,6 +93,11 @@ impl PositionModel {
             "a random walk with filter.random_walk_m_per_sqrt_s",
         ),
         (PositionModel::Static, "static", "does not move"),
+        (
+            PositionModel::ConstantVelocity,
+            "constant-velocity",
+            "moves at the Doppler velocity, with filter.acceleration_mps2 of white acceleration",
+        ),
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -121,6 +129,8 @@ pub struct FilterConfig {
     pub oscillator: String,
     pub position_model: PositionModel,
     pub random_walk_m_per_sqrt_s: f64,
+    /// The constant-velocity model's white acceleration, m/s^2 (1-sigma).
+    pub acceleration_mps2: f64,
     /// A common-mode innovation within this of a whole number of milliseconds is a
     /// receiver clock jump, m (position error and prediction error are far smaller).
     pub jump_tolerance_m: f64,
@@ -152,6 +162,8 @@ impl Default for FilterConfig {
             oscillator: "tcxo-unknown".into(),
             position_model: PositionModel::Snapshot,
             random_walk_m_per_sqrt_s: 1.0,
+            // a car's ordinary manoeuvres: braking and cornering at 1-3 m/s^2
+            acceleration_mps2: 2.0,
             jump_tolerance_m: 3000.0,
             anomaly_sigmas: 6.0,
             error_correlation_s: 300.0,
@@ -174,6 +186,14 @@ impl FilterConfig {
             0.0,
             1000.0,
             "must be within 0..1000 m/sqrt(s) (0 excluded)",
+        )?;
+        // 100 m/s^2 (10 g) is beyond any vehicle that tracks GPS
+        k.above(
+            "acceleration_mps2",
+            self.acceleration_mps2,
+            0.0,
+            100.0,
+            "must be within 0..100 m/s^2 (0 excluded)",
         )?;
         // a jump is a whole number of milliseconds: the tolerance must stay below half of one
         k.check(
@@ -255,6 +275,13 @@ pub struct Prediction {
 }
 
 impl Prediction {
+    /// Nothing known of the position any more (the position model failed at this
+    /// epoch): the update takes it from the fix alone.
+    pub fn forget_position(&mut self) {
+        forget_position(&mut self.p);
+        forget_position(&mut self.p_int);
+    }
+
     /// The receiver clock, b_s + b_d (m), and its variance.
     pub fn clock_m(&self) -> (f64, f64) {
         combination(&self.x, &self.p, &[BS, BD])
@@ -314,6 +341,9 @@ pub struct ClockFilter {
     /// The clock block's covariance from deflated information (see `prior`).
     prior_p: Matrix4<f64>,
     prior_p_int: Matrix4<f64>,
+    /// The last epoch's Doppler velocity (ECEF, m/s) and its covariance: what the
+    /// constant-velocity model moves the position by.
+    velocity: Option<(Vector3<f64>, Matrix3<f64>)>,
 }
 
 impl ClockFilter {
@@ -330,6 +360,7 @@ impl ClockFilter {
             cm_var_m2: (0.0, 0.0),
             prior_p: Matrix4::identity(),
             prior_p_int: Matrix4::identity(),
+            velocity: None,
         }
     }
 
@@ -349,9 +380,18 @@ impl ClockFilter {
     /// How the filter takes the pseudorange errors' correlation over time.
     fn errors(&self) -> ErrorTreatment {
         let tau = self.cfg.error_correlation_s;
+        // a moving receiver's position forgets within seconds (acceleration), far
+        // inside the errors' correlation time: like a snapshot fix it follows them,
+        // so it takes the snapshot's common-mode treatment; deflating each epoch by
+        // 1 + 2T/dt would leave it dead-reckoning (measured on a 20 m/s receiver,
+        // shipped error budget: 3D RMS deflated 9.5 m, white 7.2 m, common mode
+        // 6.3 m, snapshot 5.6 m)
         if tau <= 0.0 {
             ErrorTreatment::White
-        } else if self.cfg.position_model == PositionModel::Snapshot {
+        } else if matches!(
+            self.cfg.position_model,
+            PositionModel::Snapshot | PositionModel::ConstantVelocity
+        ) {
             ErrorTreatment::CommonMode {
                 correlated_share: 1.0 - self.cfg.white_error_fraction,
             }
@@ -447,11 +487,27 @@ impl ClockFilter {
             _ => 1.0,
         };
         f[(CM, CM)] = phi;
-        if self.cfg.position_model == PositionModel::RandomWalk {
-            let v = self.cfg.random_walk_m_per_sqrt_s.powi(2) * dt;
-            q.fixed_view_mut::<3, 3>(0, 0)
-                .copy_from(&(nalgebra::Matrix3::identity() * v));
-        }
+        let mut x = f * self.x;
+        // without a velocity the constant-velocity model knows no more than a snapshot
+        let forget = match (self.cfg.position_model, &self.velocity) {
+            (PositionModel::Snapshot, _) | (PositionModel::ConstantVelocity, None) => true,
+            (PositionModel::RandomWalk, _) => {
+                let v = self.cfg.random_walk_m_per_sqrt_s.powi(2) * dt;
+                q.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * v));
+                false
+            }
+            (PositionModel::ConstantVelocity, Some((v_mps, cov_v))) => {
+                // the measured velocity's error over dt, and white acceleration's
+                // position variance a^2 dt^3 / 3 (the velocity is re-measured each epoch)
+                let a2 = self.cfg.acceleration_mps2.powi(2);
+                let q_pos = cov_v * (dt * dt) + Matrix3::identity() * (a2 * dt.powi(3) / 3.0);
+                q.fixed_view_mut::<3, 3>(0, 0).copy_from(&q_pos);
+                let moved = x.fixed_rows::<3>(0) + v_mps * dt;
+                x.fixed_rows_mut::<3>(0).copy_from(&moved);
+                false
+            }
+            (PositionModel::Static, _) => false,
+        };
         // the bound takes the same process noise but the common mode's bounding variance
         let with_cm = |cm_var: f64| {
             let mut q = q;
@@ -460,7 +516,7 @@ impl ClockFilter {
         };
         let propagate = |p: &Cov, q: &Cov| {
             let mut p = f * p * f.transpose() + q;
-            if self.cfg.position_model == PositionModel::Snapshot {
+            if forget {
                 forget_position(&mut p);
             }
             symmetric(p)
@@ -473,7 +529,7 @@ impl ClockFilter {
         };
         Some(Prediction {
             t: *t,
-            x: f * self.x,
+            x,
             p: propagate(&self.p, &q_acc),
             p_int: propagate(&self.p_int, &q_int),
             prior_p: propagate4(&self.prior_p, &q_acc),
@@ -523,6 +579,12 @@ impl ClockFilter {
             cov_int: map(&pred.p_int),
             rows: 4,
         }
+    }
+
+    /// The epoch's Doppler velocity (ECEF, m/s, and its covariance), for the
+    /// constant-velocity model's next prediction; None when the epoch had none.
+    pub fn set_velocity(&mut self, velocity: Option<(Vector3<f64>, Matrix3<f64>)>) {
+        self.velocity = velocity;
     }
 
     /// The drift as the Dopplers measure it, at the last update (a start from a
