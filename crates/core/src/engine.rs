@@ -410,16 +410,9 @@ impl Engine {
         let anomaly_sigmas = filter.config().anomaly_sigmas;
         let start = Vector4::new(pred.x[0], pred.x[1], pred.x[2], prior.mean[3]);
         let start = if self.last.is_some() { start } else { Vector4::zeros() };
+        let cfg = &self.cfg;
         let solve_with = |prior: &Prior, rejected: &mut Rejections| {
-            solve(
-                prepared,
-                &obs.time,
-                start,
-                nav.iono.as_ref(),
-                self.cfg.wls(),
-                Some(prior),
-                rejected,
-            )
+            solve_epoch(cfg, start, prepared, obs, nav, Some(prior), rejected)
         };
         let mut fix = solve_with(&prior, rejected);
         if fix
@@ -548,16 +541,29 @@ impl Engine {
         rejected: &mut Rejections,
     ) -> Result<WlsFix, NoFix> {
         let start = start.unwrap_or_else(Vector4::zeros);
-        solve(
-            prepared,
-            &obs.time,
-            start,
-            nav.iono.as_ref(),
-            self.cfg.wls(),
-            None,
-            rejected,
-        )
+        solve_epoch(&self.cfg, start, prepared, obs, nav, None, rejected)
     }
+}
+
+/// The epoch's fix from `start` = [x, y, z, c dt], with or without a prior.
+fn solve_epoch(
+    cfg: &SolverConfig,
+    start: Vector4<f64>,
+    prepared: &[Prepared],
+    obs: &EpochObs,
+    nav: &NavStore,
+    prior: Option<&Prior>,
+    rejected: &mut Rejections,
+) -> Result<WlsFix, NoFix> {
+    solve(
+        prepared,
+        &obs.time,
+        start,
+        nav.iono.as_ref(),
+        cfg.wls(),
+        prior,
+        rejected,
+    )
 }
 
 /// The squared Mahalanobis distance of the position prior (a position model's
