@@ -118,3 +118,51 @@ fn shipped_static_sessions_sigmas_are_honest() {
         check(name, &h);
     }
 }
+
+/// The accuracy sigmas against the simulator's own errors, as an ensemble. One
+/// hour of 5-10-min correlated errors holds only 6-12 independent samples, so a
+/// single session's share inside 1.96 sigma scatters widely per axis (measured,
+/// static-tcxo with 16 other seeds: 84-100%); over many sessions it must come
+/// out at 95%. Measured on these seeds: see the printed table.
+#[test]
+fn simulated_ensemble_sigmas_are_calibrated() {
+    let replay = Path::new(env!("CARGO_MANIFEST_DIR")).join("replay");
+    let base = std::fs::read_to_string(replay.join("static-tcxo.toml")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let (mut pooled, mut sessions) = ([0.0; 3], 0.0);
+    for seed in 3001..=3016 {
+        let text = base.replace("seed = 1\n", &format!("seed = {seed}\n"));
+        assert_ne!(text, base, "the scenario's seed line moved");
+        let s: coastnav_sim::scenario::Scenario = toml::from_str(&text).unwrap();
+        let sim = coastnav_sim::generate::simulate(&s, &replay).unwrap();
+        let path = dir.path().join("s.ubx");
+        std::fs::write(&path, &sim.ubx).unwrap();
+        let h = honesty(&path, &[], "tcxo-low", Vector3::from(sim.truth.static_ecef_m.unwrap()));
+        eprintln!(
+            "seed {seed}: inside 1.96 sigma E/N/U {:.1}/{:.1}/{:.1}%",
+            100.0 * h.inside[0],
+            100.0 * h.inside[1],
+            100.0 * h.inside[2]
+        );
+        assert_eq!(h.misleading, 0, "seed {seed}: errors beyond a protection level");
+        for (p, c) in pooled.iter_mut().zip(h.inside) {
+            *p += c;
+        }
+        sessions += 1.0;
+    }
+    let pooled = pooled.map(|p| p / sessions);
+    eprintln!(
+        "pooled over {sessions} sessions: E/N/U {:.1}/{:.1}/{:.1}%",
+        100.0 * pooled[0],
+        100.0 * pooled[1],
+        100.0 * pooled[2]
+    );
+    // ~150 independent samples per axis: the pooled share's sampling sigma ~1.8%
+    for (k, c) in pooled.iter().enumerate() {
+        assert!(
+            (0.92..=0.99).contains(c),
+            "axis {k}: {:.1}% of the ensemble inside 1.96 sigma",
+            100.0 * c
+        );
+    }
+}
