@@ -27,8 +27,8 @@ pub const MAX_MODES: usize = 64;
 /// A subset whose Cholesky pivot keeps less than this fraction of its diagonal term does
 /// not determine the four unknowns (its sigmas would exceed the all-in-view ones ~3e4-fold).
 const SINGULAR_PIVOT: f64 = 1e-9;
-/// Bisection steps at most (ADD: N_ITER). 60 halvings take any bracket below a millimetre,
-/// so the tolerance, not this, ends the search.
+/// Search steps at most (ADD: N_ITER). 60 halvings alone take any bracket below a
+/// millimetre, so the tolerance, not this, ends the search.
 const PL_MAX_ITER: usize = 60;
 
 /// MHSS settings, each with its source (LPV-200 defaults of the ADD).
@@ -56,7 +56,7 @@ pub struct AraimConfig {
     pub p_emt: f64,
     /// Nominal bias bound of each satellite for integrity, m (ADD b_nom for GPS: 0.75 m).
     pub b_nom_m: f64,
-    /// Protection levels are bisected to this, m (ADD TOL_PL: 5e-2 m).
+    /// Protection levels are searched to this, m (ADD TOL_PL: 5e-2 m).
     pub pl_tolerance_m: f64,
 }
 
@@ -431,6 +431,8 @@ struct Geometry<'a> {
     gw: ArrayVec<Vector4<f64>, MAX_ROWS>,
     /// East, north and up rows of S_0: column i.
     s0: ArrayVec<Vector3<f64>, MAX_ROWS>,
+    /// (G' W G)^-1 of all in view.
+    cov0: Matrix4<f64>,
 }
 
 impl<'a> Geometry<'a> {
@@ -440,11 +442,30 @@ impl<'a> Geometry<'a> {
             rows.iter().zip(&gw).map(|(r, w)| w * r.g_enu.transpose()).collect();
         let cov = covariance(info.iter().sum())?;
         let s0 = gw.iter().map(|w| enu_gain(&cov, w)).collect();
-        Some(Geometry { rows, info, gw, s0 })
+        Some(Geometry {
+            rows,
+            info,
+            gw,
+            s0,
+            cov0: cov,
+        })
     }
 
-    /// The solution without the rows in `removed` (0: all in view); None if singular.
-    fn solution(&self, removed: u64) -> Option<Solution> {
+    /// The covariance without the rows in `removed`: one row by the rank-one
+    /// downdate (Sherman-Morrison: (N - w g g')^-1 = C + C g w g' C / (1 - w g' C g));
+    /// two or more, or a row holding nearly all the information along its direction
+    /// (leverage within 1e-3 of one), by a fresh factorisation with its singularity test.
+    fn subset_covariance(&self, removed: u64) -> Option<Matrix4<f64>> {
+        if removed.count_ones() == 1 {
+            let i = removed.trailing_zeros() as usize;
+            let cg = self.cov0 * self.gw[i];
+            let leverage = self.rows[i].g_enu.dot(&cg);
+            if 1.0 - leverage > 1e-3 {
+                // cg = C g w, so C g w g' C = cg cg' / w
+                let sigma_w2 = self.rows[i].sigma_w_m * self.rows[i].sigma_w_m;
+                return Some(self.cov0 + cg * cg.transpose() * (sigma_w2 / (1.0 - leverage)));
+            }
+        }
         let kept = |i: usize| removed & (1 << i) == 0;
         let n: Matrix4<f64> = self
             .info
@@ -453,7 +474,17 @@ impl<'a> Geometry<'a> {
             .filter(|(i, _)| kept(*i))
             .map(|(_, m)| m)
             .sum();
-        let cov = covariance(n)?;
+        covariance(n)
+    }
+
+    /// The solution without the rows in `removed` (0: all in view); None if singular.
+    fn solution(&self, removed: u64) -> Option<Solution> {
+        let kept = |i: usize| removed & (1 << i) == 0;
+        let cov = if removed == 0 {
+            self.cov0
+        } else {
+            self.subset_covariance(removed)?
+        };
         let (mut bias, mut var_ss, mut dx) = (Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
         let mut var_int = Vector3::zeros();
         for (i, r) in self.rows.iter().enumerate() {
@@ -551,11 +582,66 @@ impl Term {
     }
 }
 
-/// The PL with sum_k p_k Q((PL - mu_k) / sigma_k) = budget, by bisection (ADD appendix):
-/// from the largest single-term solution (each term alone using the whole budget: every
-/// PL below it is too small) to the largest with budget / (terms) each (every PL above it
-/// is enough), until the bracket is within `tol_m`; the upper end, conservative, is the answer.
+/// The PL with sum_k p_k Q((PL - mu_k) / sigma_k) = budget (ADD appendix), bracketed
+/// as the ADD brackets it: from the largest single-term solution (each term alone using
+/// the whole budget: every PL below it is too small) to the largest with budget / (terms)
+/// each (every PL above it is enough). Inside the bracket, Newton steps on the log of the
+/// risk (nearly linear in PL in the tail, so three or four steps reach a millimetre where
+/// bisection to the ADD's 5 cm takes eight to ten), any step that leaves the bracket
+/// replaced by bisection. Near the root the bracket is closed around the Newton estimate
+/// at +-tol/4; the upper end, conservative, is the answer: within `tol_m` above the root,
+/// like the ADD's bisection.
 fn protection_level(terms: &[Term], budget: f64, tol_m: f64) -> f64 {
+    search_pl(terms, budget, tol_m).0
+}
+
+/// [`protection_level`] and the number of risk evaluations it took.
+fn search_pl(terms: &[Term], budget: f64, tol_m: f64) -> (f64, usize) {
+    let (mut low, mut high) = pl_bracket(terms, budget);
+    let mut evals = 0;
+    let mut risk_at = |x: f64| {
+        evals += 1;
+        risk_and_slope(terms, x)
+    };
+    let mut x = high;
+    for _ in 0..PL_MAX_ITER {
+        if high - low <= tol_m {
+            break;
+        }
+        let (risk, slope) = risk_at(x);
+        if risk > budget {
+            low = x;
+        } else {
+            high = x;
+        }
+        // d ln(risk) / dPL = -slope / risk
+        let step = if slope > 0.0 && risk > 0.0 {
+            (risk / budget).ln() * risk / slope
+        } else {
+            f64::NAN
+        };
+        let next = x + step;
+        x = if !(next > low && next < high) {
+            0.5 * (low + high)
+        } else if step.abs() < 0.25 * tol_m {
+            // converged: close the bracket just around the estimate
+            let (below, above) = (next - 0.25 * tol_m, next + 0.25 * tol_m);
+            if above < high && risk_at(above).0 <= budget {
+                high = above;
+            }
+            if below > low && risk_at(below).0 > budget {
+                low = below;
+            }
+            0.5 * (low + high)
+        } else {
+            next
+        };
+    }
+    (high, evals)
+}
+
+/// The ADD's bracket of the protection level (see [`protection_level`]).
+fn pl_bracket(terms: &[Term], budget: f64) -> (f64, f64) {
     let n = terms.len() as f64;
     // the inverses depend on p alone, which takes a handful of values (p_sat, p_clock, ...)
     let mut inverses: ArrayVec<(f64, f64, f64), 8> = ArrayVec::new();
@@ -578,22 +664,20 @@ fn protection_level(terms: &[Term], budget: f64, tol_m: f64) -> f64 {
         low = low.max(t.mu_m + k_low * t.sigma_m);
         high = high.max(t.mu_m + k_high * t.sigma_m);
     }
-    for _ in 0..PL_MAX_ITER {
-        if high - low <= tol_m {
-            break;
-        }
-        let mid = 0.5 * (low + high);
-        let risk: f64 = terms
-            .iter()
-            .map(|t| t.p * normal_q_fast((mid - t.mu_m) / t.sigma_m))
-            .sum();
-        if risk > budget {
-            low = mid;
-        } else {
-            high = mid;
-        }
-    }
-    high
+    (low, high)
+}
+
+/// sum_k p_k Q((PL - mu_k) / sigma_k) and minus its derivative, sum_k p_k phi(z_k) /
+/// sigma_k, the density had from Q by the inverse Mills ratio phi(z) / Q(z) ~ (z +
+/// sqrt(z^2 + 4)) / 2 (Birnbaum's bound: within 6% for z >= 1, where the terms that
+/// matter are): no second exponential. The slope only aims the steps; the bracket,
+/// kept on Q alone, makes the answer.
+fn risk_and_slope(terms: &[Term], pl_m: f64) -> (f64, f64) {
+    terms.iter().fold((0.0, 0.0), |(risk, slope), t| {
+        let z = (pl_m - t.mu_m) / t.sigma_m;
+        let q = t.p * normal_q_fast(z);
+        (risk + q, slope + q * 0.5 * (z + (z * z + 4.0).sqrt()) / t.sigma_m)
+    })
 }
 
 #[cfg(test)]
@@ -854,6 +938,61 @@ mod tests {
             .sum::<f64>()
             .sqrt();
         assert!((out.sigma_acc_up_m - sigma_acc_up).abs() < 1e-12);
+    }
+
+    /// The Newton search lands where the ADD's bisection does: within the tolerance
+    /// above the root (a 1e-7-m bisection of the same equation), on random term sets
+    /// shaped like an epoch's (fault-free p = 2, satellites 1e-5, a clock 1e-4..1e-8).
+    #[test]
+    fn newton_search_finds_the_bisection_root() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mut evals_max, mut evals, mut halvings) = (0usize, 0usize, 0.0);
+        for _ in 0..2000 {
+            let n = rng.gen_range(4..=24);
+            let mut terms = vec![Term {
+                p: 2.0,
+                mu_m: rng.gen_range(0.0..2.0),
+                sigma_m: rng.gen_range(0.3..8.0),
+            }];
+            for k in 0..n {
+                let p = if k == 0 {
+                    10f64.powf(rng.gen_range(-8.0..-4.0))
+                } else {
+                    1e-5
+                };
+                terms.push(Term {
+                    p,
+                    mu_m: rng.gen_range(0.0..40.0),
+                    sigma_m: rng.gen_range(0.3..12.0),
+                });
+            }
+            let budget = 10f64.powf(rng.gen_range(-9.0..-6.0));
+            let tol = 5e-2;
+            let pl = protection_level(&terms, budget, tol);
+            let (mut lo, mut hi) = pl_bracket(&terms, budget);
+            while hi - lo > 1e-7 {
+                let mid = 0.5 * (lo + hi);
+                if risk_and_slope(&terms, mid).0 > budget {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            assert!(pl >= hi - 1e-9 && pl <= hi + tol, "PL {pl} root {hi}");
+            let e = search_pl(&terms, budget, tol).1;
+            let (lo, hi) = pl_bracket(&terms, budget);
+            evals_max = evals_max.max(e);
+            evals += e;
+            halvings += ((hi - lo) / tol).log2().ceil().max(0.0);
+        }
+        eprintln!(
+            "risk evaluations per PL: Newton mean {:.2} max {evals_max}; bisection {:.2}",
+            evals as f64 / 2000.0,
+            halvings / 2000.0
+        );
+        // bisection from the ADD's bracket to 5 cm takes 8-12
+        assert!(evals_max <= 8, "{evals_max} evaluations");
     }
 
     #[test]
