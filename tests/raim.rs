@@ -491,6 +491,7 @@ fn integrity_benefit_by_oscillator() {
         // availability for LPV-200: the table in the README
         let mut lpv = solver(1e-5);
         lpv.raim.profile = Profile::Lpv200;
+        lpv.raim.snapshot_beside = true;
         let sols = run_ubx(&shipped(name), lpv, &filter(osc, 300.0));
         let pick = |aided: bool| {
             let (mut h, mut v, mut avail, mut n) = (Vec::new(), Vec::new(), 0, 0);

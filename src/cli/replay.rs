@@ -41,6 +41,10 @@ pub struct ReplayArgs {
     /// How position evolves between epochs (default snapshot).
     #[arg(long, value_enum)]
     position_model: Option<PositionModel>,
+    /// Beside each clock-aided fix, the snapshot receiver's integrity too (JSON
+    /// integrity_snapshot; sets solver.raim.snapshot_beside).
+    #[arg(long)]
+    snapshot_beside: bool,
 }
 
 pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
@@ -58,6 +62,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         cfg.filter.position_model = pm;
     }
     cfg.set_profile(args.profile);
+    cfg.solver.raim.snapshot_beside |= args.snapshot_beside;
     cfg.validate().context("command-line options")?;
     let opts = ReplayOptions {
         solver: cfg.solver,

@@ -9,7 +9,7 @@ use crate::exclusion::{detect_and_exclude, normalised_prediction_residual, Check
 use crate::gnss::constants::C_MPS;
 use crate::gnss::ephemeris::NavStore;
 use crate::gnss::time::GpsTime;
-use crate::integrity::raim::{Integrity, RaimTables, Suspect};
+use crate::integrity::raim::{raim, Integrity, RaimTables, Suspect};
 use crate::nav::clock::ClockModel;
 use crate::nav::filter::{ClockFilter, ClockState, DriftMeasurement, FilterConfig, Prediction, MS_M};
 use crate::nav::measurement::{atmosphere, linearise, prepare, sagnac_range_m, Prepared, Unused};
@@ -300,7 +300,7 @@ impl Engine {
             integrity,
             excluded,
             held_out: self.held_out.prns().collect(),
-            integrity_snapshot: solved.side,
+            integrity_snapshot: solved.side.filter(|_| self.cfg.raim.snapshot_beside),
         }
     }
 
@@ -361,16 +361,22 @@ impl Engine {
     }
 
     /// The snapshot receiver's view of the clock-aided epoch: its fix without the
-    /// prior, tested (and excluded) alike.
+    /// prior, tested (and excluded) alike. Unless someone reads it
+    /// (`snapshot_beside`), its chi-square test alone: what the noise scale learns
+    /// from, without the exclusions and protection levels nobody would see.
     fn snapshot_side(&mut self, aided: &WlsFix) -> SideIntegrity {
         match aided.refit(|_| true, None, self.cfg.wls()) {
-            Ok(f) => {
+            Ok(f) if self.cfg.raim.snapshot_beside => {
                 let c = self.check(f, None);
                 SideIntegrity {
                     integrity: c.integrity,
                     excluded: c.excluded,
                 }
             }
+            Ok(f) => SideIntegrity {
+                integrity: raim(&f, None, &mut self.raim),
+                excluded: Excluded::new(),
+            },
             Err(_) => SideIntegrity {
                 integrity: Integrity::Unavailable("no snapshot fix"),
                 excluded: Excluded::new(),

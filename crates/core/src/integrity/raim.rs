@@ -36,6 +36,10 @@ pub struct RaimConfig {
     pub exclusion_hold_s: f64,
     /// How the protection levels are computed.
     pub protection: Protection,
+    /// Beside a clock-aided fix, also the snapshot receiver's integrity (its fix
+    /// tested, excluded and protected alike, for comparison): twice the protection
+    /// work, so only when someone reads it (`integrity_snapshot`).
+    pub snapshot_beside: bool,
 }
 
 /// Protection-level method.
@@ -71,6 +75,7 @@ impl Default for RaimConfig {
             // a few minutes of clean residuals: longer than a multipath or ramp episode's quiet spells
             exclusion_hold_s: 120.0,
             protection: Protection::Mhss,
+            snapshot_beside: false,
         }
     }
 }
