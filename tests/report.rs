@@ -16,6 +16,8 @@ use serde_json::{json, Value};
 
 mod common;
 use common::coastnav;
+#[path = "common/svg.rs"]
+mod svg;
 
 /// ZIMM (IGS), the reference of the hand-made cases.
 const REF_ECEF_M: [f64; 3] = [4331296.838, 567556.163, 4633134.116];
@@ -155,6 +157,54 @@ fn hand_made_epochs_counted_exactly() {
     }
 }
 
+/// The region labels of a Stanford SVG: each region's name and the count under it,
+/// as the summary's "N epochs" (only the regions the diagram draws).
+fn drawn_counts(path: &Path) -> Vec<(String, usize)> {
+    let texts = svg::texts(&std::fs::read_to_string(path).unwrap());
+    Region::ALL
+        .iter()
+        .filter(|r| texts.iter().any(|t| t == r.label()))
+        .map(|r| {
+            let n = svg::after(&texts, r.label());
+            let n = n.trim_end_matches(" epochs").trim_end_matches(" epoch");
+            (r.label().to_string(), n.parse().unwrap_or_else(|_| panic!("{n:?}")))
+        })
+        .collect()
+}
+
+#[test]
+fn stanford_svgs_show_the_reports_counts_and_count_what_is_beyond_the_axes() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut lines = hand_made();
+    // a 160 km vertical outlier (ZIMM's diagram once had its axes to 160 km for two)
+    lines.push(line(8.0, Some([0.0, 0.0, 160e3]), raim(20.0, 10.0, false)));
+    let out = dir.path().join("out");
+    let s = run_fixed(&write_lines(dir.path(), &lines), &out).unwrap();
+    let i = &s.integrity;
+    assert_eq!(i.vertical.get(Region::HazardouslyMisleading), 2);
+    for (name, counts) in [("vertical", &i.vertical), ("horizontal", &i.horizontal)] {
+        let path = out.join(format!("stanford_{name}.svg"));
+        let want: Vec<(String, usize)> = Region::ALL.iter().map(|r| (r.label().into(), counts.get(*r))).collect();
+        assert_eq!(drawn_counts(&path), want, "{name}");
+        let texts = svg::texts(&std::fs::read_to_string(&path).unwrap());
+        // VAL 35 m, HAL 40 m: the axes go to twice the AL, whatever the outliers
+        let (al, beyond) = if name == "vertical" {
+            ("VAL 35 m", 1)
+        } else {
+            ("HAL 40 m", 0)
+        };
+        assert!(texts.contains(&al.to_string()), "{texts:?}");
+        let top = if name == "vertical" { "70" } else { "80" };
+        assert!(texts.iter().any(|t| t == top), "axis to {top} m: {texts:?}");
+        assert!(!texts.iter().any(|t| t == "160000"), "{texts:?}");
+        assert!(texts.contains(&format!("beyond the axes: {beyond}")), "{texts:?}");
+        assert!(texts.contains(&format!("no PL: {}", counts.no_pl)), "{texts:?}");
+        // the log colour bar, its top the fullest cell's count
+        assert!(texts.contains(&"epochs per cell".to_string()) && texts.contains(&"(log scale)".to_string()));
+        assert_eq!(svg::after(&texts, "(log scale)"), "1", "{texts:?}");
+    }
+}
+
 #[test]
 fn hand_made_epochs_rejudged_under_a_horizontal_only_profile() {
     let dir = tempfile::tempdir().unwrap();
@@ -173,6 +223,15 @@ fn hand_made_epochs_rejudged_under_a_horizontal_only_profile() {
     // no VAL: the vertical errors above their VPL are MI, never HMI nor unavailable
     let v: Vec<usize> = Region::ALL.iter().map(|r| i.vertical.get(*r)).collect();
     assert_eq!(v, [3, 3, 0, 0, 0]);
+    // the vertical diagram has no AL to draw: bounded and not bounded, axes from the data
+    let vertical = dir.path().join("stanford_vertical.svg");
+    assert_eq!(
+        drawn_counts(&vertical),
+        [("normal operation".to_string(), 3), ("MI".to_string(), 3)]
+    );
+    let texts = svg::texts(&std::fs::read_to_string(&vertical).unwrap());
+    assert!(texts[0].ends_with("(no VAL)"), "{texts:?}");
+    assert!(texts.contains(&"no alert limit: HMI and".to_string()), "{texts:?}");
     let h: Vec<usize> = Region::ALL.iter().map(|r| i.horizontal.get(*r)).collect();
     assert_eq!(h, [5, 1, 0, 0, 0]);
     assert!(

@@ -1,5 +1,5 @@
 //! Every picture the offline tools draw, in one place (plotters, SVG only):
-//! the report's Stanford diagrams and time series, calibrate's Allan
+//! the report's Stanford diagrams (`stanford`) and time series, calibrate's Allan
 //! deviation, availability's world map, the fault campaign's missed detections.
 
 use std::path::{Path, PathBuf};
@@ -9,8 +9,10 @@ use plotters::prelude::*;
 
 pub mod allan;
 pub mod campaign;
+pub mod colour_bar;
 pub mod map;
 pub mod report;
+pub mod stanford;
 
 /// A picture that could not be drawn or written.
 #[derive(Debug, thiserror::Error)]

@@ -1,125 +1,16 @@
-//! The report's SVGs. Long sessions (86400 epochs a day) are binned so the files
-//! stay small: the Stanford diagram as a 2-D histogram, the time series as
-//! per-bucket maxima.
+//! The report's time series. Long sessions (86400 epochs a day) are bucketed so
+//! the file stays small: per-bucket maxima. (The Stanford diagrams: `stanford`.)
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::{plot_err, PlotError};
-use crate::report::stanford::{Region, RegionCounts};
-use crate::report::{Axis, Epoch, Source, StanfordPoint};
+use crate::report::Epoch;
 
-/// Cells per axis of the Stanford histogram.
-const GRID: usize = 200;
 /// At most this many points per time-series curve (one per bucket of epochs).
 const MAX_BUCKETS: usize = 2000;
-
-/// Occupied cells of a `GRID` x `GRID` histogram over [0, range_m]^2: (cell, count),
-/// in cell order, so the same epochs always give the same file.
-fn bin(points: &[StanfordPoint], range_m: f64) -> BTreeMap<(usize, usize), u32> {
-    let cell = |v: f64| ((v / range_m * GRID as f64) as usize).min(GRID - 1);
-    let mut cells = BTreeMap::new();
-    for p in points {
-        *cells.entry((cell(p.err_m), cell(p.pl_m))).or_insert(0) += 1;
-    }
-    cells
-}
-
-/// Stanford diagram of one axis: error (x) against protection level (y), the
-/// PL = error diagonal, the alert limit lines, the region counts.
-pub fn stanford(
-    path: &Path,
-    axis: Axis,
-    src: Source,
-    points: &[StanfordPoint],
-    counts: &RegionCounts,
-) -> Result<(), PlotError> {
-    let err = plot_err(path);
-    // the session's alert limit is a configuration constant: the first one stands for all
-    // a horizontal-only profile has no vertical AL (infinite): no AL lines
-    let al_m = points.first().map_or(0.0, |p| p.al_m).min(f64::MAX);
-    let al_m = if al_m == f64::MAX { 0.0 } else { al_m };
-    let data_max = points.iter().map(|p| p.err_m.max(p.pl_m)).fold(al_m * 1.5, f64::max);
-    let range_m = if data_max > 0.0 { data_max * 1.05 } else { 1.0 };
-    let (h, v) = match axis {
-        Axis::Horizontal => ("HPL", "horizontal"),
-        Axis::Vertical => ("VPL", "vertical"),
-    };
-    let title = match src {
-        Source::Main => format!("Stanford diagram, {v}"),
-        Source::Snapshot => format!("Stanford diagram, {v}, snapshot RAIM"),
-    };
-
-    let root = SVGBackend::new(path, (800, 760)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(16)
-        .x_label_area_size(48)
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..range_m, 0.0..range_m)
-        .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .light_line_style(TRANSPARENT)
-        .x_desc(format!("{v} position error (m)"))
-        .y_desc(format!("{h} (m)"))
-        .draw()
-        .map_err(|e| err(&e))?;
-
-    let cells = bin(points, range_m);
-    let max_count = cells.values().copied().max().unwrap_or(1);
-    let size_m = range_m / GRID as f64;
-    // log colour: a handful of outliers stay visible beside thousands of nominal epochs
-    let colour = |n: u32| {
-        ViridisRGB::get_color(if max_count > 1 {
-            f64::from(n).ln() / f64::from(max_count).ln()
-        } else {
-            1.0
-        })
-    };
-    chart
-        .draw_series(cells.iter().map(|(&(i, j), &n)| {
-            let (x, y) = (i as f64 * size_m, j as f64 * size_m);
-            Rectangle::new([(x, y), (x + size_m, y + size_m)], colour(n).filled())
-        }))
-        .map_err(|e| err(&e))?;
-    let line = |pts: Vec<(f64, f64)>| PathElement::new(pts, BLACK.stroke_width(1));
-    chart
-        .draw_series([line(vec![(0.0, 0.0), (range_m, range_m)])])
-        .map_err(|e| err(&e))?;
-    if al_m > 0.0 {
-        chart
-            .draw_series([
-                line(vec![(0.0, al_m), (range_m, al_m)]),
-                line(vec![(al_m, 0.0), (al_m, al_m)]),
-            ])
-            .map_err(|e| err(&e))?;
-    }
-    // the counts go to the lower right, the HMI corner, which a sound session leaves empty
-    let al_text = if al_m > 0.0 {
-        format!("AL {al_m:.0} m")
-    } else {
-        "no AL".into()
-    };
-    let mut text = vec![format!("{al_text}; colour: log epochs per cell (max {max_count})")];
-    text.extend(Region::ALL.iter().map(|r| format!("{}: {}", r.label(), counts.get(*r))));
-    text.push(format!("no PL: {}", counts.no_pl));
-    if counts.no_reference > 0 {
-        text.push(format!("no reference: {}", counts.no_reference));
-    }
-    let style = ("sans-serif", 15).into_font().color(&BLACK);
-    chart
-        .draw_series(text.into_iter().enumerate().map(|(k, t)| {
-            let y = range_m * (0.04 + 0.04 * (7 - k) as f64);
-            Text::new(t, (range_m * 0.5, y), style.clone())
-        }))
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))
-}
 
 /// The epochs in at most `MAX_BUCKETS` buckets: (time of the bucket's first epoch
 /// from the session's start, the bucket's maximum of `value`), `None` where no

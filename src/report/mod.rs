@@ -457,7 +457,7 @@ pub fn run(opts: &ReportOptions) -> Result<Summary, ReportError> {
         for axis in [Axis::Vertical, Axis::Horizontal] {
             let path = opts.out_dir.join(format!("{prefix}stanford_{}.svg", axis.name()));
             let (points, counts) = stanford_points(&epochs, axis, src);
-            crate::plot::report::stanford(&path, axis, src, &points, &counts)?;
+            crate::plot::stanford::stanford(&path, axis, src, &points, &counts)?;
         }
     }
     crate::plot::report::timeseries(&opts.out_dir.join("timeseries.svg"), &epochs)?;
