@@ -9,7 +9,9 @@ use plotters::prelude::*;
 
 pub mod allan;
 pub mod campaign;
+pub mod coastline;
 pub mod colour_bar;
+pub mod contour;
 pub mod map;
 pub mod report;
 pub mod stanford;
