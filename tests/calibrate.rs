@@ -357,6 +357,8 @@ fn the_command_writes_a_table_a_preset_and_a_plot() {
         cmd.arg("--out-preset").arg(&preset).arg("--plot").arg(&svg);
         if label == "zimm" {
             cmd.args(["--name", "zimm-maser"]);
+        } else {
+            cmd.args(["--compare", "tcxo-low"]);
         }
         let out = cmd.env_remove("RUST_LOG").output().unwrap();
         let stdout = String::from_utf8(out.stdout).unwrap();
@@ -378,7 +380,30 @@ fn the_command_writes_a_table_a_preset_and_a_plot() {
             &plot[..80.min(plot.len())]
         );
         assert!(plot.trim_end().ends_with("</svg>"));
+        // the fitted terms by name, and the compared preset's line only where asked
+        for term in [
+            "white PM (measurement), a: ",
+            "white FM, h0: ",
+            "flicker FM, h-1: ",
+            "random-walk FM, h-2: ",
+        ] {
+            assert!(plot.contains(term), "{term}");
+        }
+        assert_eq!(plot.contains("preset tcxo-low (h0 2.0e-19"), label == "coldstart");
     }
+    // an unknown preset to compare with: one clear line naming it, before any replay
+    let out = Command::new(env!("CARGO_BIN_EXE_coastnav"))
+        .arg("calibrate")
+        .arg(data(COLDSTART))
+        .args(["--compare", "tcxo-nonesuch"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        stderr.contains("tcxo-nonesuch") && stderr.lines().count() == 1,
+        "{stderr}"
+    );
     // A navigation file as the session: one clear line, exit 1.
     let out = Command::new(env!("CARGO_BIN_EXE_coastnav"))
         .arg("calibrate")

@@ -10,6 +10,7 @@ use anyhow::{bail, Context};
 use coastnav::calibrate::{solver_config, CalibrateOptions, Calibration, ClockSample};
 use coastnav_core::gnss::constants::C_MPS;
 use coastnav_core::nav::filter::FilterConfig;
+use coastnav_core::nav::oscillator::Oscillator;
 use coastnav_core::replay::{Replay, ReplayOptions};
 
 #[derive(clap::Args)]
@@ -25,6 +26,10 @@ pub struct CalibrateArgs {
     /// Write a log-log plot of the Allan deviation and the fitted model (SVG).
     #[arg(long, value_name = "FILE.svg")]
     plot: Option<PathBuf>,
+    /// Draw this oscillator's model (a preset of config/oscillators/ or a preset
+    /// file: its datasheet figures) on the plot beside the fit.
+    #[arg(long, value_name = "PRESET|FILE")]
+    compare: Option<String>,
     /// The preset's name (default: the preset file's stem).
     #[arg(long, value_name = "NAME")]
     name: Option<String>,
@@ -40,6 +45,8 @@ fn stem(p: &Path) -> String {
 }
 
 pub fn run(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
+    // a bad --compare is an error before the replay, not after it
+    let preset = args.compare.as_deref().map(Oscillator::resolve).transpose()?.flatten();
     // the snapshot clock: a filter's clock would carry its own model into the estimate
     let opts = ReplayOptions {
         solver: solver_config(),
@@ -82,7 +89,7 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<ExitCode> {
         eprintln!("wrote preset {} to {}", name, path.display());
     }
     if let Some(path) = &args.plot {
-        coastnav::plot::allan::allan(path, &args.session, &cal)
+        coastnav::plot::allan::allan(path, &args.session, &cal, preset.as_ref())
             .with_context(|| format!("cannot write {}", path.display()))?;
         eprintln!("wrote plot {}", path.display());
     }
