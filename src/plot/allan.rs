@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use plotters::coord::combinators::BindKeyPoints;
 use plotters::prelude::*;
 
 use super::{legend_at, plot_err, PlotError};
@@ -53,6 +54,16 @@ fn coefficient_text(c: &Coefficient) -> String {
     }
 }
 
+/// 1, 2 and 5 x 10^k within lo..hi: the labels of a log axis spanning a few
+/// decades (plotters labels only the decades then).
+fn one_two_five(lo: f64, hi: f64) -> Vec<f64> {
+    let first = lo.log10().floor() as i32;
+    (first..=hi.log10().ceil() as i32)
+        .flat_map(|k| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(k)))
+        .filter(|v| (lo..=hi).contains(v))
+        .collect()
+}
+
 /// The plot, written to `path`; `session` names the recording in the caption;
 /// `preset`: an oscillator whose model deviation is drawn dashed beside the fit.
 pub fn allan(path: &Path, session: &Path, cal: &Calibration, preset: Option<&Oscillator>) -> Result<(), PlotError> {
@@ -95,7 +106,10 @@ pub fn allan(path: &Path, session: &Path, cal: &Calibration, preset: Option<&Osc
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(80)
-        .build_cartesian_2d((t_lo..t_hi).log_scale(), (y_lo..y_hi).log_scale())
+        .build_cartesian_2d(
+            (t_lo..t_hi).log_scale(),
+            (y_lo..y_hi).log_scale().with_key_points(one_two_five(y_lo, y_hi)),
+        )
         .map_err(|e| err(&e))?;
     chart
         .configure_mesh()

@@ -218,7 +218,7 @@ fn contours(chart: &mut Chart, grid: &Grid) -> DrawResult {
                 let d = (p.0 - mid.0).hypot(p.1 - mid.1);
                 d > if p.2 == level { 60.0 } else { 15.0 }
             });
-            if clear && mid.1.abs() < 80.0 && mid.0.abs() < 175.0 {
+            if clear && mid.1.abs() < 80.0 && mid.0.abs() < 170.0 {
                 placed.push((mid.0, mid.1, level));
                 let label = format!("{level}");
                 let (hw, hh) = (1.6 * label.len() as f64, 2.6);
