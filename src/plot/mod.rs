@@ -1,5 +1,5 @@
 //! Every picture the offline tools draw, in one place (plotters, SVG only):
-//! the report's Stanford diagrams and time series, calibrate's Allan
+//! the report's Stanford diagrams (`stanford`) and time series, calibrate's Allan
 //! deviation, availability's world map, the fault campaign's missed detections.
 
 use std::path::{Path, PathBuf};
@@ -9,8 +9,12 @@ use plotters::prelude::*;
 
 pub mod allan;
 pub mod campaign;
+pub mod coastline;
+pub mod colour_bar;
+pub mod contour;
 pub mod map;
 pub mod report;
+pub mod stanford;
 
 /// A picture that could not be drawn or written.
 #[derive(Debug, thiserror::Error)]
@@ -32,10 +36,18 @@ fn plot_err(path: &Path) -> impl Fn(&dyn std::fmt::Display) -> PlotError + '_ {
 fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    legend_at(chart, SeriesLabelPosition::UpperRight)
+}
+
+/// [`legend`] elsewhere, where the data leave room.
+fn legend_at<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
+        .position(position)
         .draw()
 }
