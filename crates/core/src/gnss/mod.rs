@@ -5,6 +5,7 @@ pub mod constants;
 pub mod corrections;
 pub mod ephemeris;
 pub mod geodesy;
+pub mod geoid;
 pub mod leap;
 pub mod lnav;
 pub mod time;
