@@ -45,6 +45,7 @@ fn line(tow_s: f64, enu_m: Option<[f64; 3]>, integrity: Value) -> Value {
             lat_deg: 0.0,
             lon_deg: 0.0,
             height_m: 0.0,
+            height_msl_m: Some(-17.16),
             sigma_enu_m: [1.0; 3],
             dop: Dop::default(),
         };

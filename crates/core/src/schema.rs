@@ -14,6 +14,8 @@ use serde::{Deserialize, Serialize};
 use crate::engine::{EpochOutcome, SatReport};
 use crate::gnss::constants::C_MPS;
 use crate::gnss::geodesy::Lla;
+use crate::gnss::geoid;
+use crate::gnss::time::GpsTime;
 use crate::integrity::profile::AlertLimits;
 use crate::integrity::raim::{Integrity, Suspect};
 use crate::nav::velocity::VelocityFix;
@@ -70,6 +72,10 @@ pub struct Position {
     pub lat_deg: f64,
     pub lon_deg: f64,
     pub height_m: f64,
+    /// Height above mean sea level (the EGM96 geoid); absent in lines written
+    /// before it was added.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height_msl_m: Option<f64>,
     pub sigma_enu_m: [f64; 3],
     pub dop: Dop,
 }
@@ -180,6 +186,7 @@ pub fn line(out: &EpochOutcome, leap_s: i32, receiver_fix: Option<&ReceiverFix>)
             lat_deg: round(lla.lat_deg(), 9),
             lon_deg: round(lla.lon_deg(), 9),
             height_m: round(lla.height_m, 4),
+            height_msl_m: geoid::height_msl_m(&lla).map(|h| round(h, 4)),
             sigma_enu_m: [sd(0), sd(1), sd(2)],
             dop: Dop {
                 gdop: d(f.dop.gdop),
@@ -187,6 +194,8 @@ pub fn line(out: &EpochOutcome, leap_s: i32, receiver_fix: Option<&ReceiverFix>)
                 hdop: d(f.dop.hdop),
                 vdop: d(f.dop.vdop),
                 tdop: d(f.dop.tdop),
+                xdop: d(f.dop.xdop),
+                ydop: d(f.dop.ydop),
             },
         }
     });
@@ -378,6 +387,26 @@ pub fn integrity(i: &Integrity, excluded: &[Suspect], held_out: &[u8]) -> Integr
                 ABOVE_LIMIT_REASON
             })),
         },
+    }
+}
+
+/// The epoch's receiver clock bias and its 1-sigma, m: the filter's (also
+/// while coasting without a fix), else the fix's.
+pub fn clock_bias_m(out: &EpochOutcome) -> Option<(f64, f64)> {
+    match (&out.clock, &out.fix) {
+        (Some(c), _) => Some((c.state.bias_m, c.state.bias_sigma_m)),
+        (None, Ok(f)) => Some((f.clock_bias_m, f.cov[(3, 3)].max(0.0).sqrt())),
+        (None, Err(_)) => None,
+    }
+}
+
+/// The GPS time of the epoch's solution: the receiver's time tag less the
+/// solved clock bias (a receiver clock ahead by dt tags the instant t as
+/// t + dt). The tag itself when no clock was solved or the bias is not finite.
+pub fn solution_time(out: &EpochOutcome) -> GpsTime {
+    match clock_bias_m(out) {
+        Some((bias_m, _)) if bias_m.is_finite() => out.time.add_s(-bias_m / C_MPS),
+        _ => out.time,
     }
 }
 

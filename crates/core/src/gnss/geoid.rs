@@ -16,6 +16,8 @@ use std::sync::OnceLock;
 
 use flate2::read::GzDecoder;
 
+use super::geodesy::Lla;
+
 /// The compressed grid: second differences of centimetres, little-endian i16.
 const GRID_GZ: &[u8] = include_bytes!("../../data/egm96-15.i16.gz");
 /// Nodes per degree (15').
@@ -85,6 +87,16 @@ pub fn geoid_height_m(lat_deg: f64, lon_deg: f64) -> Option<f64> {
         return None;
     }
     grid().map(|g| g.height_m(lat_deg, lon_deg))
+}
+
+/// The geoid height under a position, m (see [`geoid_height_m`]).
+pub fn geoid_height_at(lla: &Lla) -> Option<f64> {
+    geoid_height_m(lla.lat_deg(), lla.lon_deg())
+}
+
+/// A position's height above mean sea level (the EGM96 geoid), m.
+pub fn height_msl_m(lla: &Lla) -> Option<f64> {
+    geoid_height_at(lla).map(|n| lla.height_m - n)
 }
 
 #[cfg(test)]

@@ -133,8 +133,17 @@ impl GpsTime {
     }
 
     /// RFC 3339 UTC string, given GPS-UTC leap seconds, with millisecond precision.
+    /// UTC to the millisecond, rounded on the GPS time before the calendar so
+    /// that 23:59:59.9996 is the next day's 00:00:00.000.
     pub fn utc_rfc3339(&self, leap_s: i32) -> String {
-        self.to_calendar(-(leap_s as f64)).to_string()
+        self.rounded(1e-3).to_calendar(-(leap_s as f64)).to_string()
+    }
+
+    /// The time rounded to a whole number of `resolution_s` (1e-3, 1e-2, ...)
+    /// within its week.
+    pub fn rounded(&self, resolution_s: f64) -> GpsTime {
+        let per_s = resolution_s.recip();
+        GpsTime::new(self.week, (self.tow_s * per_s).round() / per_s)
     }
 }
 

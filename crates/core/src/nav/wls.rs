@@ -45,6 +45,11 @@ pub struct Dop {
     pub hdop: f64,
     pub vdop: f64,
     pub tdop: f64,
+    /// East and north (gpsd's `xdop`, `ydop`); absent in lines written before them.
+    #[serde(default)]
+    pub xdop: f64,
+    #[serde(default)]
+    pub ydop: f64,
 }
 
 /// One converged snapshot solution.
@@ -514,6 +519,8 @@ fn dops(rows: &[Row], cov: &Matrix4<f64>, receiver: &Receiver, aided: bool) -> O
         hdop: (q_enu[(0, 0)] + q_enu[(1, 1)]).sqrt(),
         vdop: q_enu[(2, 2)].sqrt(),
         tdop: q[(3, 3)].sqrt(),
+        xdop: q_enu[(0, 0)].sqrt(),
+        ydop: q_enu[(1, 1)].sqrt(),
     })
 }
 

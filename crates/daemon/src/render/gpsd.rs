@@ -8,10 +8,14 @@
 //!   gpsd's stated convention (gpsd.h `GPSD_CONFIDENCE`): 1.96 sigma per axis,
 //!   2.45 times the horizontal RMS sigma for `eph`, 2.80 times the spherical RMS
 //!   sigma for `sep` and `ecefpAcc` (exact for circular/spherical errors).
-//! - Heights: `altHAE` only. We ship no geoid, so there is no `altMSL` nor
-//!   `geoidSep`: a made-up geoid would be worse than none.
-//! - No `ept`: the time is the measurement epoch's tag, whose error is the receiver
-//!   clock bias (reported in the native JSON), not a statistic gpsd means by it.
+//! - Heights: `altHAE` above the ellipsoid, `altMSL` above the EGM96 geoid
+//!   (`core::gnss::geoid`), `geoidSep` the geoid's height (altHAE - altMSL), and
+//!   the deprecated `alt`, which gpsd 3.22 still sends, equal to `altMSL`.
+//! - Time: every object of an epoch carries the solution's time, the receiver's
+//!   time tag less the solved clock bias (`schema::solution_time`), to the
+//!   millisecond. `ept` is its 95% error, 1.96 times the clock bias sigma (gpsd
+//!   calls ept "estimated time stamp error", certainty unstated: we use gpsd's
+//!   95% convention of the other accuracies).
 //! - Velocity (`speed`, `track`, `climb`, `velN`, `velE`, `velD`) from the Dopplers,
 //!   present only when the epoch has a velocity. Its accuracies are 95% like the
 //!   position's (gpsd_json(5)): `eps` 2.45 times the horizontal RMS sigma (the
@@ -28,11 +32,15 @@ use serde_json::{Map, Value};
 
 use super::accuracy::{residual_rms_m, ErrorEllipse, CIRCLE_95, NORMAL_95, SPHERE_95};
 use coastnav_core::engine::{EpochOutcome, SatReport};
+use coastnav_core::gnss::constants::C_MPS;
 use coastnav_core::gnss::geodesy::Lla;
+use coastnav_core::gnss::geoid;
 use coastnav_core::gnss::time::iso8601;
 use coastnav_core::nav::velocity::VelocityFix;
 use coastnav_core::obs::UntimedEpoch;
-use coastnav_core::schema::{integrity as integrity_out, round, RowId, Text};
+use coastnav_core::nav::measurement::Unused;
+use coastnav_core::gnss::ephemeris::EphemerisIssue;
+use coastnav_core::schema::{clock_bias_m, integrity as integrity_out, round, solution_time, RowId, Text};
 
 /// The protocol version of gpsd 3.20-3.22 (gpsd.h: `GPSD_PROTO_MAJOR_VERSION` 3,
 /// `GPSD_PROTO_MINOR_VERSION` 14), whose objects and fields we emit.
@@ -52,6 +60,14 @@ const MODE_NO_FIX: u8 = 1;
 const MODE_3D: u8 = 3;
 /// SAT `gnssid` of GPS (u-blox numbering, which gpsd uses).
 const GNSSID_GPS: u8 = 0;
+/// SAT `health` (gpsd.h `SAT_HEALTH_OK`, `SAT_HEALTH_BAD`; 0, unknown, is not sent).
+const HEALTH_OK: u8 = 1;
+const HEALTH_BAD: u8 = 2;
+
+/// UTC of the epoch's solution, to the millisecond, as every object of the epoch has it.
+fn epoch_utc(out: &EpochOutcome, leap_s: i32) -> String {
+    solution_time(out).utc_rfc3339(leap_s)
+}
 
 /// A report or response with its gpsd line ending (CR LF, as gpsd sends).
 pub fn to_line<T: Serialize>(object: &T) -> String {
@@ -476,6 +492,9 @@ pub struct Tpv {
     pub time: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub leapseconds: Option<i32>,
+    /// 95% error of `time`, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ept: Option<f64>,
     #[serde(flatten)]
     pub position: Option<TpvPosition>,
     #[serde(flatten)]
@@ -529,6 +548,11 @@ pub struct TpvPosition {
     pub lon: f64,
     #[serde(rename = "altHAE")]
     pub alt_hae: f64,
+    #[serde(rename = "altMSL", skip_serializing_if = "Option::is_none")]
+    pub alt_msl: Option<f64>,
+    /// Deprecated in gpsd, still sent by 3.22: altMSL.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub alt: Option<f64>,
     pub ecefx: f64,
     pub ecefy: f64,
     pub ecefz: f64,
@@ -539,6 +563,8 @@ pub struct TpvPosition {
     pub epv: f64,
     pub eph: f64,
     pub sep: f64,
+    #[serde(rename = "geoidSep", skip_serializing_if = "Option::is_none")]
+    pub geoid_sep: Option<f64>,
 }
 
 pub fn tpv(out: &EpochOutcome, leap_s: i32, device: &str) -> Tpv {
@@ -547,10 +573,15 @@ pub fn tpv(out: &EpochOutcome, leap_s: i32, device: &str) -> Tpv {
         let e = ErrorEllipse::from_cov_enu(&f.cov_enu);
         let acc = |x: f64| round(x, 3);
         let sep = acc(SPHERE_95 * e.spherical_sigma_m());
+        let geoid_m = geoid::geoid_height_at(&lla);
+        let alt_msl = geoid_m.map(|n| round(lla.height_m - n, 4));
         TpvPosition {
             lat: round(lla.lat_deg(), 9),
             lon: round(lla.lon_deg(), 9),
             alt_hae: round(lla.height_m, 4),
+            alt_msl,
+            alt: alt_msl,
+            geoid_sep: geoid_m.map(|n| round(n, 3)),
             ecefx: round(f.ecef_m.x, 4),
             ecefy: round(f.ecef_m.y, 4),
             ecefz: round(f.ecef_m.z, 4),
@@ -566,8 +597,9 @@ pub fn tpv(out: &EpochOutcome, leap_s: i32, device: &str) -> Tpv {
         class: "TPV",
         device: device.to_string(),
         mode: if position.is_some() { MODE_3D } else { MODE_NO_FIX },
-        time: Some(out.time.utc_rfc3339(leap_s)),
+        time: Some(epoch_utc(out, leap_s)),
         leapseconds: Some(leap_s),
+        ept: clock_bias_m(out).map(|(_, sigma_m)| round(NORMAL_95 * sigma_m / C_MPS, 10)),
         // a velocity belongs to a fix; the engine never gives one without
         velocity: position.as_ref().and(out.velocity.as_ref().ok()).map(tpv_velocity),
         position,
@@ -595,6 +627,10 @@ pub struct Sky {
     pub tdop: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub vdop: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub xdop: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ydop: Option<f64>,
     pub satellites: Vec<Sat>,
 }
 
@@ -613,6 +649,21 @@ pub struct Sat {
     /// Post-fit pseudorange residual, m.
     #[serde(rename = "prRes", skip_serializing_if = "Option::is_none")]
     pub pr_res: Option<f64>,
+    /// 1 healthy, 2 unhealthy (the ephemeris health); absent when unknown.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub health: Option<u8>,
+}
+
+/// gpsd's satellite health from why a satellite was or was not used: known
+/// only where an ephemeris was selected (everything after that check), or
+/// refused as unhealthy; unknown without an ephemeris in its fit interval or
+/// with a pseudorange refused before the ephemeris was looked at.
+fn health(unused: Option<Unused>) -> Option<u8> {
+    match unused {
+        Some(Unused::Ephemeris(EphemerisIssue::Unhealthy)) => Some(HEALTH_BAD),
+        Some(Unused::Ephemeris(_) | Unused::InvalidPseudorange) => None,
+        None | Some(Unused::BelowMask | Unused::NoSolution | Unused::Excluded) => Some(HEALTH_OK),
+    }
 }
 
 fn sat(s: &SatReport) -> Sat {
@@ -625,6 +676,7 @@ fn sat(s: &SatReport) -> Sat {
         ss: round(s.cno_dbhz, 1),
         used: s.unused.is_none(),
         pr_res: s.residual_m.map(|r| round(r, 3)),
+        health: health(s.unused),
     }
 }
 
@@ -635,7 +687,7 @@ pub fn sky(out: &EpochOutcome, leap_s: i32, device: &str) -> Sky {
     Sky {
         class: "SKY",
         device: device.to_string(),
-        time: Some(out.time.utc_rfc3339(leap_s)),
+        time: Some(epoch_utc(out, leap_s)),
         n_sat: satellites.len(),
         u_sat: satellites.iter().filter(|s| s.used).count(),
         gdop: d(|x| x.gdop),
@@ -643,6 +695,8 @@ pub fn sky(out: &EpochOutcome, leap_s: i32, device: &str) -> Sky {
         pdop: d(|x| x.pdop),
         tdop: d(|x| x.tdop),
         vdop: d(|x| x.vdop),
+        xdop: d(|x| x.xdop),
+        ydop: d(|x| x.ydop),
         satellites,
     }
 }
@@ -657,6 +711,7 @@ pub fn untimed_tpv(device: &str) -> Tpv {
         mode: MODE_NO_FIX,
         time: None,
         leapseconds: None,
+        ept: None,
         position: None,
         velocity: None,
     }
@@ -677,6 +732,7 @@ pub fn untimed_sky(epoch: &UntimedEpoch, device: &str) -> Sky {
             ss: round(s.cno_dbhz, 1),
             used: false,
             pr_res: None,
+            health: None,
         })
         .collect();
     Sky {
@@ -690,6 +746,8 @@ pub fn untimed_sky(epoch: &UntimedEpoch, device: &str) -> Sky {
         pdop: None,
         tdop: None,
         vdop: None,
+        xdop: None,
+        ydop: None,
         satellites,
     }
 }
@@ -718,7 +776,7 @@ pub fn gst(out: &EpochOutcome, leap_s: i32, device: &str) -> Option<Gst> {
     Some(Gst {
         class: "GST",
         device: device.to_string(),
-        time: out.time.utc_rfc3339(leap_s),
+        time: epoch_utc(out, leap_s),
         rms: residual_rms_m(out).map(m),
         major: m(e.semi_major_m),
         minor: m(e.semi_minor_m),
@@ -765,7 +823,7 @@ pub fn integrity(out: &EpochOutcome, leap_s: i32, device: &str) -> IntegrityRepo
     IntegrityReport {
         class: "INTEGRITY",
         device: device.to_string(),
-        time: out.time.utc_rfc3339(leap_s),
+        time: epoch_utc(out, leap_s),
         available: i.available,
         method: i.method,
         hpl: i.hpl_m,

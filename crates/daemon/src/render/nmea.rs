@@ -1,14 +1,14 @@
-//! NMEA 0183 (v4.10) sentences of one epoch: RMC, VTG, GGA, GSA, GSV, GST and GBS.
+//! NMEA 0183 (v4.10) sentences of one epoch: RMC, VTG, GGA, GSA, GSV, GST, GBS and ZDA.
 //!
 //! Conventions (for gpsd and other NMEA readers):
 //! - Talker `GP`: our solutions are GPS L1 C/A only. NMEA 4.10 system ID 1 (GPS)
 //!   and signal ID 1 (L1 C/A) where the sentence has them.
-//! - Altitude: NMEA's GGA altitude is above mean sea level with the geoid
-//!   separation beside it (HAE = MSL + separation). We ship no geoid model, so GGA
-//!   carries the ellipsoidal height in the altitude field and `0.0` in the
-//!   separation, as receivers without a geoid do. A `0.0` rather than an empty
-//!   separation matters: gpsd fills an empty one from its own geoid model and then
-//!   computes altHAE = our height + its separation, wrong by the geoid height.
+//! - Altitude: GGA's altitude is above mean sea level (the EGM96 geoid,
+//!   `core::gnss::geoid`) with the geoid separation beside it (HAE = MSL +
+//!   separation), 2 and 3 decimals as gpsd writes them. Were the geoid ever
+//!   unavailable, GGA would carry the ellipsoidal height and a `0.0` separation, as
+//!   receivers without a geoid do (not empty: gpsd fills an empty one from its own
+//!   geoid and would add it to our height).
 //! - RMC and VTG speed (knots; VTG also km/h) and course (degrees true) are from the
 //!   Doppler velocity; without one they are empty (and VTG's mode `N`): `0.0`
 //!   would claim a measured standstill. No magnetic course: we ship no
@@ -17,7 +17,9 @@
 //!   and nothing detected), U (unsafe: a fault detected and not excluded, or a
 //!   protection level above its alert limit), C (caution: RAIM unavailable), V
 //!   (no fix).
-//! - Time of day is UTC (GPS time minus the leap seconds), to the centisecond.
+//! - Time of day is UTC (GPS time minus the leap seconds) of the solution (the
+//!   receiver's time tag less the solved clock bias, `schema::solution_time`),
+//!   rounded to the centisecond. ZDA gives it with the date every epoch.
 //! - No NMEA sentence has a field for the alert limits RMC's status and GBS are
 //!   judged against, so a `$GPTXT` (NMEA 4.10 TXT, text identifier 02: notice)
 //!   names the profile and its limits ([`profile_txt`]): each NMEA consumer gets
@@ -30,10 +32,12 @@ use std::fmt::Write;
 use super::accuracy::{residual_rms_m, single_fault_bias, ErrorEllipse};
 use coastnav_core::engine::{EpochOutcome, SatReport};
 use coastnav_core::gnss::geodesy::Lla;
+use coastnav_core::gnss::geoid;
 use coastnav_core::gnss::time::Calendar;
 use coastnav_core::integrity::profile::AlertLimits;
 use coastnav_core::integrity::raim::{Integrity, Suspect};
 use coastnav_core::nav::velocity::VelocityFix;
+use coastnav_core::schema::solution_time;
 
 /// GPS-only talker.
 const TALKER: &str = "GP";
@@ -41,6 +45,8 @@ const TALKER: &str = "GP";
 const SYSTEM_GPS: u8 = 1;
 /// NMEA 4.10 GPS signal ID of L1 C/A (GSV, GBS).
 const SIGNAL_L1CA: u8 = 1;
+/// NMEA time resolution: hhmmss.ss.
+const TIME_RESOLUTION_S: f64 = 0.01;
 /// Satellites per GSV sentence (NMEA 0183).
 const GSV_PER_SENTENCE: usize = 4;
 /// Satellite ID fields per GSA sentence (NMEA 0183).
@@ -62,6 +68,7 @@ pub struct NmeaSet {
     pub gsv: bool,
     pub gst: bool,
     pub gbs: bool,
+    pub zda: bool,
 }
 
 impl NmeaSet {
@@ -73,6 +80,7 @@ impl NmeaSet {
         gsv: true,
         gst: true,
         gbs: true,
+        zda: true,
     };
 }
 
@@ -85,9 +93,9 @@ impl Default for NmeaSet {
 /// A writer of one sentence kind (one or more sentences).
 type Writer = fn(&EpochOutcome, i32) -> String;
 
-/// The epoch's sentences, in the order RMC, VTG, GGA, GSA, GSV, GST, GBS.
+/// The epoch's sentences, in the order RMC, VTG, GGA, GSA, GSV, GST, GBS, ZDA.
 pub fn sentences(out: &EpochOutcome, leap_s: i32, which: &NmeaSet) -> String {
-    let writers: [(bool, Writer); 7] = [
+    let writers: [(bool, Writer); 8] = [
         (which.rmc, rmc),
         (which.vtg, |o, _| vtg(o)),
         (which.gga, gga),
@@ -95,6 +103,7 @@ pub fn sentences(out: &EpochOutcome, leap_s: i32, which: &NmeaSet) -> String {
         (which.gsv, |o, _| gsv(o)),
         (which.gst, gst),
         (which.gbs, gbs),
+        (which.zda, zda),
     ];
     writers
         .iter()
@@ -134,12 +143,15 @@ pub fn gga(out: &EpochOutcome, leap_s: i32) -> String {
     let body = match &out.fix {
         Ok(f) => {
             let lla = Lla::from_ecef(&f.ecef_m);
+            let (msl_m, separation) = match geoid::geoid_height_at(&lla) {
+                Some(n) => (lla.height_m - n, format!("{n:.3}")),
+                None => (lla.height_m, "0.0".to_string()),
+            };
             format!(
-                "{TALKER}GGA,{time},{},1,{:02},{:.2},{:.2},M,0.0,M,,",
+                "{TALKER}GGA,{time},{},1,{:02},{:.2},{msl_m:.2},M,{separation},M,,",
                 lat_lon(&lla),
                 used_count(out).min(99),
                 f.dop.hdop,
-                lla.height_m,
             )
         }
         Err(_) => format!("{TALKER}GGA,{time},,,,,0,{:02},,,M,,M,,", used_count(out).min(99)),
@@ -331,6 +343,18 @@ pub fn gbs(out: &EpochOutcome, leap_s: i32) -> String {
     frame(&body)
 }
 
+/// ZDA: UTC time of day, day, month, four-digit year, local zone 00:00.
+pub fn zda(out: &EpochOutcome, leap_s: i32) -> String {
+    let cal = utc(out, leap_s);
+    frame(&format!(
+        "{TALKER}ZDA,{},{:02},{:02},{:04},00,00",
+        hhmmss(&cal),
+        cal.day,
+        cal.month,
+        cal.year
+    ))
+}
+
 /// The satellite GBS names: excluded at this epoch, else a detection's suspect.
 fn failed_satellite(out: &EpochOutcome) -> Option<u8> {
     let satellite = |s: &Suspect| match s {
@@ -352,8 +376,12 @@ fn opt3(x: Option<f64>) -> String {
     x.map(|v| format!("{v:.3}")).unwrap_or_default()
 }
 
+/// The solution's UTC, rounded to NMEA's centisecond before the calendar (so
+/// the date turns with the time).
 fn utc(out: &EpochOutcome, leap_s: i32) -> Calendar {
-    out.time.to_calendar(-(leap_s as f64))
+    solution_time(out)
+        .rounded(TIME_RESOLUTION_S)
+        .to_calendar(-(leap_s as f64))
 }
 
 /// `hhmmss.ss`; a time that rounds up to midnight shows 23:59:59.99 (the date
