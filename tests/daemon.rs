@@ -213,7 +213,11 @@ fn gpsd_protocol_requests_and_reports() {
     let epochs = native.len();
     assert_eq!(epochs as u64, stopped_count(&stderr, "epochs"));
     assert!(epochs >= 29, "{epochs} epochs");
-    let by_time: HashMap<&str, &Line> = native.iter().map(|v| (v.time.utc.as_str(), v)).collect();
+    // TPV's time is the solution's (the tag less the clock bias)
+    let by_time: HashMap<&str, &Line> = native
+        .iter()
+        .map(|v| (v.time.solution_utc.as_deref().unwrap_or(&v.time.utc), v))
+        .collect();
 
     let (nmea, objects): (Vec<&String>, Vec<&String>) = a_lines.iter().partition(|l| l.starts_with('$'));
     let objects: Vec<Value> = objects.iter().map(|l| json(l)).collect();
@@ -1177,7 +1181,8 @@ fn nmea_out_to_a_serial_pty_carries_the_watchers_sentences() {
             let line = line.expect("NMEA from the daemon within the bound");
             text.push_str(&line);
             text.push('\n');
-            if text.matches("$GPGGA").count() == epochs && line.starts_with("$GPGBS") {
+            // ZDA ends an epoch's sentences
+            if text.matches("$GPGGA").count() == epochs && line.starts_with("$GPZDA") {
                 break;
             }
         }
@@ -1214,7 +1219,7 @@ fn nmea_out_to_a_serial_pty_carries_the_watchers_sentences() {
             ::nmea::parse_str(s).unwrap_or_else(|e| panic!("{s}: {e:?}"));
         }
     }
-    for kind in ["GGA", "RMC", "GST", "GBS"] {
+    for kind in ["GGA", "RMC", "GST", "GBS", "ZDA"] {
         assert_eq!(kinds.get(kind), Some(&epochs), "{kind}: {kinds:?}");
     }
     // the alert-limit profile, once, before the first sentence it applies to

@@ -114,7 +114,10 @@ fn compare(rel: &str) -> Vec<Compared> {
     let pvt = nav_pvt(rel, leap_s);
     let mut out = Vec::new();
     for s in sols.iter().filter(|s| s.outcome.fix.is_ok()) {
-        let Some(rx) = s.receiver_fix.and_then(|r| pvt.get(&((r.tow_s * 1000.0).round() as u32))) else {
+        let Some(rx) = s
+            .receiver_fix
+            .and_then(|r| pvt.get(&((r.tow_s * 1000.0).round() as u32)))
+        else {
             continue;
         };
         let tpv: Value = serde_json::from_str(&gpsd::to_line(&gpsd::tpv(&s.outcome, s.leap_s, "test"))).unwrap();
@@ -173,7 +176,10 @@ fn check(rel: &str, epochs: usize, offset_m: f64) {
     assert_eq!(same, c.len());
     let m = |f: fn(&Compared) -> f64| c.iter().map(f).collect::<Vec<_>>();
     let (median, lo, hi) = stats("GGA separation - receiver's, m", &m(|x| x.separation_m));
-    assert!((median - offset_m).abs() < 0.05 && hi - lo < 0.05, "{median} {lo}..{hi}");
+    assert!(
+        (median - offset_m).abs() < 0.05 && hi - lo < 0.05,
+        "{median} {lo}..{hi}"
+    );
     stats("altHAE - NAV-PVT height, m", &m(|x| x.hae_m));
     stats("altMSL - NAV-PVT hMSL, m", &m(|x| x.msl_m));
     for x in &c {

@@ -11,8 +11,8 @@ use coastnav_core::config::SolverConfig;
 use coastnav_core::engine::{EpochOutcome, SatReport};
 use coastnav_core::gnss::constants::C_MPS;
 use coastnav_core::gnss::ephemeris::EphemerisIssue;
-use coastnav_core::gnss::geoid;
 use coastnav_core::gnss::geodesy::Lla;
+use coastnav_core::gnss::geoid;
 use coastnav_core::gnss::time::GpsTime;
 use coastnav_core::ingest::gzip::gunzip;
 use coastnav_core::ingest::recording::UbxFile;
@@ -561,7 +561,11 @@ fn sky_lists_the_satellites() {
     assert!((v["hdop"].as_f64().unwrap() - dop.hdop).abs() < 1e-3);
     // x and y: east and north, whose squares add up to the horizontal's
     let (x, y) = (v["xdop"].as_f64().unwrap(), v["ydop"].as_f64().unwrap());
-    assert!((x * x + y * y - dop.hdop * dop.hdop).abs() < 0.01, "{x} {y} {}", dop.hdop);
+    assert!(
+        (x * x + y * y - dop.hdop * dop.hdop).abs() < 0.01,
+        "{x} {y} {}",
+        dop.hdop
+    );
     assert!(x > 0.3 && y > 0.3);
     for key in ["gdop", "pdop", "tdop", "vdop"] {
         assert!(v[key].as_f64().unwrap() > 0.0, "{key}");
@@ -896,7 +900,10 @@ fn time_fields_at_the_solution_epoch() {
     assert_eq!(tpv["time"], "2024-03-20T12:00:00.000Z");
     // 95%: 1.96 x 3 m / c = 19.6 ns
     assert_eq!(tpv["ept"], 1.96e-8);
-    for v in [json(&gpsd::sky(&o, 18, DEVICE)), json(&gpsd::gst(&o, 18, DEVICE).unwrap())] {
+    for v in [
+        json(&gpsd::sky(&o, 18, DEVICE)),
+        json(&gpsd::gst(&o, 18, DEVICE).unwrap()),
+    ] {
         assert_eq!(v["time"], "2024-03-20T12:00:00.000Z");
     }
     assert!(nmea::gga(&o, 18).starts_with("$GPGGA,120000.00,"));

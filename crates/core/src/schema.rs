@@ -61,9 +61,14 @@ impl Line {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Time {
+    /// The receiver's time tag of the measurements (GPS week, time of week, UTC).
     pub week: u32,
     pub tow_s: f64,
     pub utc: String,
+    /// UTC of the solution (the tag less the solved clock bias), as gpsd's TPV
+    /// has it; absent without a clock (and in lines written before it was added).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solution_utc: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -204,6 +209,7 @@ pub fn line(out: &EpochOutcome, leap_s: i32, receiver_fix: Option<&ReceiverFix>)
             week: out.time.week,
             tow_s: round(out.time.tow_s, 4),
             utc: out.time.utc_rfc3339(leap_s),
+            solution_utc: clock_bias_m(out).map(|_| solution_time(out).utc_rfc3339(leap_s)),
         },
         fix: Text::Borrowed(if position.is_some() { "3d" } else { "none" }),
         mode: Text::Borrowed(out.mode.as_str()),

@@ -144,9 +144,14 @@ mod tests {
         for i in 0..ROWS {
             assert_eq!(g.node_m(i, 0), g.node_m(i, COLS - 1), "row {i}");
         }
-        let (lo, hi) = g.cm.iter().fold((i32::MAX, i32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        let (lo, hi) =
+            g.cm.iter()
+                .fold((i32::MAX, i32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
         // the 15' nodes' extremes, -106.99 m south of India and 85.39 m over New
         // Guinea (the 5' grid's: -107.04 m, 85.42 m)
-        assert!((-10_700..=-10_600).contains(&lo) && (8_500..=8_600).contains(&hi), "{lo} {hi}");
+        assert!(
+            (-10_700..=-10_600).contains(&lo) && (8_500..=8_600).contains(&hi),
+            "{lo} {hi}"
+        );
     }
 }

@@ -33,13 +33,13 @@ use serde_json::{Map, Value};
 use super::accuracy::{residual_rms_m, ErrorEllipse, CIRCLE_95, NORMAL_95, SPHERE_95};
 use coastnav_core::engine::{EpochOutcome, SatReport};
 use coastnav_core::gnss::constants::C_MPS;
+use coastnav_core::gnss::ephemeris::EphemerisIssue;
 use coastnav_core::gnss::geodesy::Lla;
 use coastnav_core::gnss::geoid;
 use coastnav_core::gnss::time::iso8601;
+use coastnav_core::nav::measurement::Unused;
 use coastnav_core::nav::velocity::VelocityFix;
 use coastnav_core::obs::UntimedEpoch;
-use coastnav_core::nav::measurement::Unused;
-use coastnav_core::gnss::ephemeris::EphemerisIssue;
 use coastnav_core::schema::{clock_bias_m, integrity as integrity_out, round, solution_time, RowId, Text};
 
 /// The protocol version of gpsd 3.20-3.22 (gpsd.h: `GPSD_PROTO_MAJOR_VERSION` 3,
