@@ -950,3 +950,30 @@ fn sky_health_from_the_ephemeris() {
     let want: Vec<Option<u64>> = reasons.iter().map(|(_, h)| *h).collect();
     assert_eq!(got, want);
 }
+
+/// The JSON line's new fields (`height_msl_m`, `dop.xdop`/`ydop`,
+/// `time.solution_utc`) are written, and a line written before them still reads.
+#[test]
+fn json_line_heights_and_time_and_old_lines() {
+    let s = fixed();
+    let line = coastnav_core::schema::line(&s.outcome, s.leap_s, None);
+    let p = line.fixed().unwrap();
+    let n = geoid::geoid_height_m(p.lat_deg, p.lon_deg).unwrap();
+    assert!((p.height_msl_m.unwrap() - (p.height_m - n)).abs() < 1e-4);
+    assert!(p.dop.xdop > 0.0 && p.dop.ydop > 0.0);
+    assert_eq!(
+        line.time.solution_utc.as_deref(),
+        Some(solution_time(&s.outcome).utc_rfc3339(s.leap_s).as_str())
+    );
+    let mut v = serde_json::to_value(&line).unwrap();
+    let o = v.as_object_mut().unwrap();
+    o.remove("height_msl_m").unwrap();
+    o["dop"].as_object_mut().unwrap().remove("xdop").unwrap();
+    o["dop"].as_object_mut().unwrap().remove("ydop").unwrap();
+    o["time"].as_object_mut().unwrap().remove("solution_utc").unwrap();
+    let old: coastnav_core::schema::Line = serde_json::from_value(v).unwrap();
+    let q = old.fixed().unwrap();
+    assert_eq!((q.height_msl_m, q.dop.xdop, q.dop.ydop), (None, 0.0, 0.0));
+    assert_eq!((q.height_m, q.dop.hdop), (p.height_m, p.dop.hdop));
+    assert_eq!(old.time.solution_utc, None);
+}
