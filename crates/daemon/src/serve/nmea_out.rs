@@ -1,10 +1,10 @@
 //! NMEA 0183 out to a serial port or a pty, for chart plotters and autopilots:
 //! `nmea_out = "/dev/ttyUSB1?baud=4800"` or `"pty:/run/coastnav/nmea"` (a new
 //! pseudo-terminal, its slave reachable through a symlink at that path). The
-//! sentences are those the gpsd NMEA watchers get (RMC, VTG, GGA, GSA, GSV, GST, GBS
-//! each epoch, `publish::nmea`), written through a bounded outbox like any
+//! sentences are those the gpsd NMEA watchers get (RMC, VTG, GGA, GSA, GSV, GST, GBS,
+//! ZDA each epoch, `publish::nmea`), written through a bounded outbox like any
 //! client's, but of [`NMEA_OUT_QUEUE`] epochs: a port too slow for them (4800
-//! baud carries 480 bytes/s, an epoch of 10 satellites ~600 bytes) loses the
+//! baud carries 480 bytes/s, an epoch of 10 satellites ~640 bytes) loses the
 //! oldest, counted, rather than send a plotter positions minutes old, and
 //! never holds up the engine.
 //!
