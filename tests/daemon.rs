@@ -22,8 +22,11 @@ use coastnav_sim::scenario::Scenario;
 use serde_json::Value;
 
 mod common;
+#[path = "common/gpsd.rs"]
+mod gpsd_harness;
 #[path = "common/daemon.rs"]
 mod harness;
+use gpsd_harness::epochs_of;
 use harness::{pty, retry, spawn_run, unix, wait_for_log, wait_with_limit, Daemon, RUN_LIMIT, STARTUP};
 
 fn replay_dir() -> PathBuf {
@@ -780,18 +783,6 @@ fn watch_prints_one_line_per_epoch_from_either_socket() {
         };
         assert_eq!(sats(n), sats(g));
     }
-}
-
-/// Split a UBX stream before every RXM-RAWX frame: one chunk per epoch, as a
-/// receiver sends it.
-fn epochs_of(ubx: &[u8]) -> Vec<&[u8]> {
-    let starts: Vec<usize> = (0..ubx.len().saturating_sub(3))
-        .filter(|&i| ubx[i..i + 4] == [SYNC[0], SYNC[1], RXM_RAWX.0, RXM_RAWX.1])
-        .collect();
-    let mut cuts = vec![0];
-    cuts.extend(starts.iter().copied().filter(|&s| s > 0));
-    cuts.push(ubx.len());
-    cuts.windows(2).map(|w| &ubx[w[0]..w[1]]).collect()
 }
 
 /// Point `link` at `target` atomically (a receiver re-plugged under the same name).

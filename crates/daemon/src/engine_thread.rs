@@ -45,6 +45,7 @@ fn run(
     recorder: Option<&SharedRecorder>,
 ) -> EngineEnd {
     let mut decoder = UbxDecoder::new();
+    let mut raw = publisher.raw_tap();
     let mut events = Vec::new();
     // at most two solutions per event: room for them once, not per epoch
     let mut solutions = Vec::with_capacity(2);
@@ -58,6 +59,8 @@ fn run(
                 }
                 publisher.source_online(true);
                 decoder.push(&bytes, &mut events);
+                // before the epoch they complete, as gpsd's raw hook runs per packet
+                raw.push(&bytes);
                 step(&mut session, &mut events, &mut solutions, publisher);
             }
             SourceEvent::Up(what) => tracing::info!("source up: {what}"),

@@ -3,7 +3,8 @@
 //! `?DEVICE;`, `?DEVICE={..}`, `?VERSION;`, several on a line) answered in order,
 //! and per epoch TPV, SKY, GST (+ our INTEGRITY when asked) and/or NMEA
 //! sentences as each client's WATCH says; epochs without a time give TPV mode 1
-//! and SKY. Request lines are read into a capped buffer: a client sending
+//! and SKY; with `raw` 1/2 or `nmea` the receiver's own packets too
+//! (`serve::raw`). Request lines are read into a capped buffer: a client sending
 //! endless bytes without a newline costs nothing.
 
 use std::net::SocketAddr;
@@ -12,11 +13,18 @@ use std::time::SystemTime;
 
 use tokio::io::AsyncReadExt;
 use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::broadcast::error::{RecvError, TryRecvError};
+use tokio::sync::broadcast::Receiver;
 
 use crate::render::gpsd::{self, Request, Watch, MAX_REQUEST_BYTES};
 use crate::serve::publisher::{Published, Publisher, Subscription};
+use crate::serve::raw::{self, RawPacket};
 use crate::serve::{accept_loop, run_client, stopped, Outbox, Shutdown};
 use crate::DaemonError;
+
+/// The most raw bytes gathered into one outbox message: a burst of packets
+/// (one epoch of a u-blox F9 is ~5 kB) is one message, a backlog several.
+const RAW_MESSAGE_BYTES: usize = 64 * 1024;
 
 #[derive(Debug)]
 pub struct GpsdServer {
@@ -168,12 +176,14 @@ impl Conversation {
 async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publisher>, mut shutdown: Shutdown) {
     let (mut rd, wr) = stream.into_split();
     let outbox = Outbox::new(publisher.queue_depth);
-    outbox.push(gpsd::to_line(&gpsd::version()));
+    outbox.push(gpsd::to_line(&gpsd::version()).into_bytes());
     let forward = async {
         let mut talk = Conversation::default();
         let mut lines = LineBuffer::new(MAX_REQUEST_BYTES);
         let path = &*publisher.device;
         let mut scratch = [0u8; 1024];
+        // the receiver's packets, while this client's WATCH wants them
+        let mut raw: Option<Receiver<Arc<RawPacket>>> = None;
         // after the client's end of file: no more requests, reports still flow
         let mut reading = true;
         loop {
@@ -185,7 +195,12 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
                         if talk.watch.enable {
                             sub.count_as_client();
                         }
-                        replies
+                        match (raw::wants_raw(&talk.watch, path), raw.is_some()) {
+                            (true, false) => raw = Some(publisher.subscribe_raw()),
+                            (false, true) => raw = None,
+                            _ => {}
+                        }
+                        replies.into_bytes()
                     }
                     _ => {
                         reading = false;
@@ -193,12 +208,34 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
                     }
                 },
                 p = sub.next() => match p {
-                    Some(p) => talk.epoch(&p, path),
+                    Some(p) => talk.epoch(&p, path).into_bytes(),
                     None => return,
                 },
+                first = next_raw(&mut raw), if raw.is_some() => match first {
+                    Ok(p) => raw_burst(&p, raw.as_mut(), &talk.watch, &mut sub),
+                    Err(RecvError::Lagged(n)) => {
+                        sub.lost(n);
+                        continue;
+                    }
+                    Err(RecvError::Closed) => {
+                        raw = None;
+                        continue;
+                    }
+                },
                 () = stopped(&mut shutdown) => {
+                    // what the engine passed on before its end: raw packets, then epochs
+                    while let Some(rx) = raw.as_mut() {
+                        match rx.try_recv() {
+                            Ok(p) => {
+                                let burst = raw_burst(&p, Some(rx), &talk.watch, &mut sub);
+                                send(&outbox, &mut sub, burst);
+                            }
+                            Err(TryRecvError::Lagged(n)) => sub.lost(n),
+                            Err(TryRecvError::Empty | TryRecvError::Closed) => break,
+                        }
+                    }
                     while let Some(p) = sub.try_next() {
-                        send(&outbox, &mut sub, talk.epoch(&p, path));
+                        send(&outbox, &mut sub, talk.epoch(&p, path).into_bytes());
                     }
                     return;
                 }
@@ -209,8 +246,35 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
     run_client(&outbox, wr, forward).await;
 }
 
-fn send(outbox: &Outbox<String>, sub: &mut Subscription, text: String) {
-    if !text.is_empty() && !outbox.push(text) {
+async fn next_raw(raw: &mut Option<Receiver<Arc<RawPacket>>>) -> Result<Arc<RawPacket>, RecvError> {
+    match raw {
+        Some(rx) => rx.recv().await,
+        None => std::future::pending().await,
+    }
+}
+
+/// `first` and the packets already waiting behind it, as one message for this
+/// client (a burst of a receiver's epoch is one outbox entry, not fifty).
+fn raw_burst(
+    first: &RawPacket,
+    rx: Option<&mut Receiver<Arc<RawPacket>>>,
+    watch: &Watch,
+    sub: &mut Subscription,
+) -> Vec<u8> {
+    let mut out = first.for_client(watch).unwrap_or_default();
+    let Some(rx) = rx else { return out };
+    while out.len() < RAW_MESSAGE_BYTES {
+        match rx.try_recv() {
+            Ok(p) => out.extend(p.for_client(watch).unwrap_or_default()),
+            Err(TryRecvError::Lagged(n)) => sub.lost(n),
+            Err(TryRecvError::Empty | TryRecvError::Closed) => break,
+        }
+    }
+    out
+}
+
+fn send(outbox: &Outbox<Vec<u8>>, sub: &mut Subscription, bytes: Vec<u8>) {
+    if !bytes.is_empty() && !outbox.push(bytes) {
         sub.lost(1);
     }
 }

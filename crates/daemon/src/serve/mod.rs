@@ -4,6 +4,7 @@
 pub mod gpsd;
 pub mod nmea_out;
 pub mod publisher;
+pub mod raw;
 pub mod unix;
 
 use std::collections::VecDeque;

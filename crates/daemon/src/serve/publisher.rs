@@ -13,6 +13,7 @@ use tokio::sync::broadcast::{self, error::RecvError, error::TryRecvError};
 
 use crate::render::gpsd::{self, Gst, Link, Sky, Tpv};
 use crate::render::nmea;
+use crate::serve::raw::{RawPacket, RawTap};
 use crate::status::{ClientGuard, Stats};
 use coastnav_core::integrity::profile::AlertLimits;
 use coastnav_core::obs::UntimedEpoch;
@@ -21,6 +22,12 @@ use coastnav_core::session::Solution;
 
 /// Lost messages are logged per client at most this often.
 const DROP_LOG_INTERVAL: Duration = Duration::from_secs(10);
+/// Raw packets the broadcast holds per epoch of `queue_depth`: a u-blox F9
+/// with every message on sends ~55 frames an epoch (the cold-start log: 31176
+/// frames in 582 epochs); bounded, so a huge `queue_depth` costs no more than
+/// [`MAX_RAW_BACKLOG`] slots.
+const RAW_PACKETS_PER_EPOCH: usize = 64;
+const MAX_RAW_BACKLOG: usize = 1 << 16;
 
 /// What was published: a solved epoch, or one without a time (for gpsd clients
 /// only). Inline: each is allocated once, in its `Arc<Published>`.
@@ -141,6 +148,8 @@ impl Published {
 #[derive(Debug)]
 pub struct Publisher {
     tx: broadcast::Sender<Arc<Published>>,
+    /// The receiver's packets, for gpsd raw/nmea clients.
+    raw_tx: broadcast::Sender<Arc<RawPacket>>,
     latest: Mutex<Option<Arc<Published>>>,
     /// The gpsd DEVICE path: the source as given.
     pub device: Arc<str>,
@@ -161,6 +170,9 @@ impl Publisher {
             link,
             nmea_profile: nmea::profile_txt(limits).into(),
             tx: broadcast::Sender::new(queue_depth),
+            raw_tx: broadcast::Sender::new(
+                (queue_depth.saturating_mul(RAW_PACKETS_PER_EPOCH)).clamp(1, MAX_RAW_BACKLOG),
+            ),
             latest: Mutex::new(None),
             device: device.into(),
             queue_depth,
@@ -201,6 +213,17 @@ impl Publisher {
     /// When the source last gave bytes, if it is up: the DEVICE's `activated`.
     pub fn online(&self) -> Option<SystemTime> {
         *self.online.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The engine thread's tap: its input bytes in, the receiver's packets out
+    /// to [`Publisher::subscribe_raw`].
+    pub fn raw_tap(&self) -> RawTap {
+        RawTap::new(self.raw_tx.clone())
+    }
+
+    /// The receiver's packets from now on (lag: [`Subscription::lost`]).
+    pub fn subscribe_raw(&self) -> broadcast::Receiver<Arc<RawPacket>> {
+        self.raw_tx.subscribe()
     }
 
     /// A new client's window on the epochs published from now on.
@@ -278,7 +301,7 @@ impl Subscription {
         }
     }
 
-    /// Count `n` messages this client lost (here or in its outbox).
+    /// Count `n` messages this client lost (here, in its outbox or of its raw packets).
     pub fn lost(&mut self, n: u64) {
         self.dropped += n;
         self.stats.add_dropped(n);
@@ -286,7 +309,7 @@ impl Subscription {
         if self.last_log.is_none_or(|t| now.duration_since(t) >= DROP_LOG_INTERVAL) {
             self.last_log = Some(now);
             tracing::warn!(
-                "client {} is too slow: {n} epochs dropped ({} in all)",
+                "client {} is too slow: {n} messages dropped ({} in all)",
                 self.client,
                 self.dropped
             );
@@ -296,6 +319,6 @@ impl Subscription {
 
 impl Drop for Subscription {
     fn drop(&mut self) {
-        tracing::debug!("client {} gone ({} epochs dropped)", self.client, self.dropped);
+        tracing::debug!("client {} gone ({} messages dropped)", self.client, self.dropped);
     }
 }

@@ -3,6 +3,7 @@
 //! the raw bytes exactly as received (the recorder writes them unchanged), and
 //! says when it goes up or down.
 
+pub mod frames;
 pub mod replay;
 pub mod serial;
 pub mod supervise;
