@@ -291,7 +291,9 @@ fn gpsd_requests_answered_as_gpsd_answers() {
     let dir = tempfile::tempdir().unwrap();
     let ubx = session(dir.path(), 30.0);
     let sock = dir.path().join("coastnav.sock");
-    let d = replay_daemon(&ubx, "x5", &sock, "127.0.0.1:0", 1, &[]);
+    // two watchers start the replay: this client, then one more once this one's
+    // raw 2 (gpsmon's) is off again, so that no receiver bytes come in between
+    let d = replay_daemon(&ubx, "x5", &sock, "127.0.0.1:0", 2, &[]);
     let src = source(&ubx, "x5");
     let s = tcp(d.gpsd());
     let mut r = BufReader::new(s.try_clone().unwrap());
@@ -364,6 +366,8 @@ fn gpsd_requests_answered_as_gpsd_answers() {
     );
     let poll = json(&raw_line(&mut r));
     assert_eq!(poll["class"], "POLL", "{poll}");
+    let mut starter = tcp(d.gpsd());
+    starter.write_all(b"?WATCH={\"enable\":true}\n").unwrap();
     // the reports flow; then DEVICES shows when data last came, as gpsd's `online`
     let tpv = loop {
         let v = json(&raw_line(&mut r));

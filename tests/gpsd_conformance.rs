@@ -99,6 +99,7 @@ impl Difference {
 
 #[derive(Debug, Deserialize)]
 struct Table {
+    #[serde(default)]
     difference: Vec<Difference>,
 }
 

@@ -50,6 +50,8 @@ fn run(
     // at most two solutions per event: room for them once, not per epoch
     let mut solutions = Vec::with_capacity(2);
     let (mut source_ended, mut last_down) = (false, None);
+    // the source's first bytes since it came up: a DEVICE notice
+    let mut first_bytes = true;
     while let Some(ev) = rx.blocking_recv() {
         match ev {
             SourceEvent::Bytes(bytes) => {
@@ -58,12 +60,20 @@ fn run(
                     record::write_shared(r, &bytes);
                 }
                 publisher.source_online(true);
+                if std::mem::take(&mut first_bytes) {
+                    publisher.device_seen();
+                }
                 decoder.push(&bytes, &mut events);
                 // before the epoch they complete, as gpsd's raw hook runs per packet
                 raw.push(&bytes);
                 step(&mut session, &mut events, &mut solutions, publisher);
             }
-            SourceEvent::Up(what) => tracing::info!("source up: {what}"),
+            // gpsd's `activated` is the time it opened the device
+            SourceEvent::Up(what) => {
+                tracing::info!("source up: {what}");
+                publisher.source_online(true);
+                first_bytes = true;
+            }
             // the session keeps its state: a live source comes back by itself
             SourceEvent::Down(why) => {
                 tracing::warn!("source down: {why}");

@@ -114,10 +114,15 @@ impl Conversation {
             .collect()
     }
 
+    /// Our one DEVICE as it is now.
+    fn device(&self, publisher: &Publisher) -> gpsd::Device {
+        gpsd::device(&publisher.device, publisher.link, publisher.online())
+    }
+
     /// The reply to one request, as gpsd.c `handle_request` gives it.
     fn answer(&mut self, request: Request, publisher: &Publisher) -> String {
         let path = &*publisher.device;
-        let device = || gpsd::device(path, publisher.link, publisher.online());
+        let device = || self.device(publisher);
         let devices = || gpsd::to_line(&gpsd::devices(path, publisher.link, publisher.online()));
         match request {
             Request::Version => gpsd::to_line(&gpsd::version()),
@@ -184,6 +189,7 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
         let mut scratch = [0u8; 1024];
         // the receiver's packets, while this client's WATCH wants them
         let mut raw: Option<Receiver<Arc<RawPacket>>> = None;
+        let mut notices = publisher.device_notices();
         // after the client's end of file: no more requests, reports still flow
         let mut reading = true;
         loop {
@@ -210,6 +216,12 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
                 p = sub.next() => match p {
                     Some(p) => talk.epoch(&p, path).into_bytes(),
                     None => return,
+                },
+                seen = notices.changed() => match seen {
+                    // gpsd.c notify_watchers: JSON watchers of the device
+                    Ok(()) if talk.watch.wants_json(path) => gpsd::to_line(&talk.device(&publisher)).into_bytes(),
+                    Ok(()) => continue,
+                    Err(_) => return,
                 },
                 first = next_raw(&mut raw), if raw.is_some() => match first {
                     Ok(p) => raw_burst(&p, raw.as_mut(), &talk.watch, &mut sub),

@@ -10,6 +10,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant, SystemTime};
 
 use tokio::sync::broadcast::{self, error::RecvError, error::TryRecvError};
+use tokio::sync::watch;
 
 use crate::render::gpsd::{self, Gst, Link, Sky, Tpv};
 use crate::render::nmea;
@@ -157,8 +158,12 @@ pub struct Publisher {
     pub link: Link,
     /// Messages each client may have waiting.
     pub queue_depth: usize,
-    /// When the source last gave bytes, while it is up (gpsd's `online`).
+    /// Since when the source is up, or when it last gave bytes (gpsd's `online`).
     online: Mutex<Option<SystemTime>>,
+    /// Counts the times the source came up and gave its first bytes: each is a
+    /// DEVICE notice to gpsd watchers, as gpsd sends one when it has identified
+    /// a device's driver from its first packets.
+    device_seen: watch::Sender<u64>,
     pub stats: Arc<Stats>,
     /// The `$GPTXT` naming the alert-limit profile, sent to each NMEA consumer first.
     pub nmea_profile: Arc<str>,
@@ -177,6 +182,7 @@ impl Publisher {
             device: device.into(),
             queue_depth,
             online: Mutex::new(None),
+            device_seen: watch::Sender::new(0),
             stats,
         }
     }
@@ -205,12 +211,22 @@ impl Publisher {
         self.latest.lock().unwrap_or_else(|e| e.into_inner()).clone()
     }
 
-    /// The source gave bytes (now), or went down (`false`: no time).
+    /// The source is up or gave bytes (now), or went down (`false`: no time).
     pub fn source_online(&self, online: bool) {
         *self.online.lock().unwrap_or_else(|e| e.into_inner()) = online.then(SystemTime::now);
     }
 
-    /// When the source last gave bytes, if it is up: the DEVICE's `activated`.
+    /// The source came up and gave its first bytes: gpsd watchers get a DEVICE.
+    pub fn device_seen(&self) {
+        self.device_seen.send_modify(|n| *n += 1);
+    }
+
+    /// The DEVICE notices from now on ([`Publisher::device_seen`]).
+    pub fn device_notices(&self) -> watch::Receiver<u64> {
+        self.device_seen.subscribe()
+    }
+
+    /// Since when the source is up or when it last gave bytes: the DEVICE's `activated`.
     pub fn online(&self) -> Option<SystemTime> {
         *self.online.lock().unwrap_or_else(|e| e.into_inner())
     }
