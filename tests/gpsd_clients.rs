@@ -366,3 +366,52 @@ fn packet_log(text: &str) -> Vec<usize> {
     }
     out
 }
+
+/// The number after `key ` in the daemon's final status line.
+fn stopped_count(log: &str, key: &str) -> u64 {
+    let line = log
+        .lines()
+        .find(|l| l.starts_with("coastnav: stopped"))
+        .unwrap_or_else(|| panic!("no final status: {log}"));
+    let rest = &line[line.find(key).unwrap_or_else(|| panic!("{key}: {line}")) + key.len()..];
+    rest.trim_start().split([',', ' ']).next().unwrap().parse().unwrap()
+}
+
+/// A raw client that never reads (hex: twice the log's 3 MB, more than the
+/// loopback socket buffers hold) loses whole messages, counted and logged,
+/// while the engine runs the whole log at full speed.
+#[test]
+fn a_raw_client_that_never_reads_holds_nothing_up() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("coastnav.toml");
+    std::fs::write(&config, "[daemon]\nqueue_depth = 4\n").unwrap();
+    let sock = dir.path().join("coastnav.sock");
+    let d = Daemon::start(&[
+        "--config",
+        config.to_str().unwrap(),
+        "--source",
+        &format!("replay:{}?pace=max", common::data(COLD_START).display()),
+        "--socket",
+        sock.to_str().unwrap(),
+        "--gpsd",
+        "127.0.0.1:0",
+        "--exit-at-end",
+        "--wait-clients",
+        "1",
+    ]);
+    let mut stalled = std::net::TcpStream::connect(d.gpsd()).unwrap();
+    stalled.write_all(b"?WATCH={\"raw\":1}\n").unwrap();
+    let t0 = Instant::now();
+    let (status, log) = d.wait();
+    assert!(status.success(), "{log}");
+    // every epoch of the log solved (as `coastnav replay` counts them)
+    assert_eq!(stopped_count(&log, "epochs"), 562, "{log}");
+    assert!(stopped_count(&log, "dropped messages") > 0, "{log}");
+    assert!(log.contains("is too slow:"), "{log}");
+    let status_line = log.lines().find(|l| l.starts_with("coastnav: stopped")).unwrap();
+    println!(
+        "stalled raw 1 client: whole log in {:.2} s; {status_line}",
+        t0.elapsed().as_secs_f64()
+    );
+    drop(stalled);
+}

@@ -188,7 +188,7 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
         let path = &*publisher.device;
         let mut scratch = [0u8; 1024];
         // the receiver's packets, while this client's WATCH wants them
-        let mut raw: Option<Receiver<Arc<RawPacket>>> = None;
+        let mut raw = RawFeed::default();
         let mut notices = publisher.device_notices();
         // after the client's end of file: no more requests, reports still flow
         let mut reading = true;
@@ -198,13 +198,10 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
                     Ok(n) if n > 0 => {
                         let replies: String =
                             lines.push(&scratch[..n]).iter().map(|l| talk.reply(l, &publisher)).collect();
+                        // subscribed before counted: a client that starts the source gets its first bytes
+                        raw.follow(&talk.watch, &publisher);
                         if talk.watch.enable {
                             sub.count_as_client();
-                        }
-                        match (raw::wants_raw(&talk.watch, path), raw.is_some()) {
-                            (true, false) => raw = Some(publisher.subscribe_raw()),
-                            (false, true) => raw = None,
-                            _ => {}
                         }
                         replies.into_bytes()
                     }
@@ -223,28 +220,21 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
                     Ok(()) => continue,
                     Err(_) => return,
                 },
-                first = next_raw(&mut raw), if raw.is_some() => match first {
-                    Ok(p) => raw_burst(&p, raw.as_mut(), &talk.watch, &mut sub),
-                    Err(RecvError::Lagged(n)) => {
-                        sub.lost(n);
-                        continue;
-                    }
-                    Err(RecvError::Closed) => {
-                        raw = None;
+                first = raw.next(), if raw.is_on() => match first {
+                    Some(p) => raw.burst(&p, &talk.watch, &mut sub),
+                    None => {
+                        raw.count_lag(&mut sub);
                         continue;
                     }
                 },
                 () = stopped(&mut shutdown) => {
                     // what the engine passed on before its end: raw packets, then epochs
-                    while let Some(rx) = raw.as_mut() {
-                        match rx.try_recv() {
-                            Ok(p) => {
-                                let burst = raw_burst(&p, Some(rx), &talk.watch, &mut sub);
-                                send(&outbox, &mut sub, burst);
-                            }
-                            Err(TryRecvError::Lagged(n)) => sub.lost(n),
-                            Err(TryRecvError::Empty | TryRecvError::Closed) => break,
+                    loop {
+                        let waiting = raw.waiting(&talk.watch, &mut sub);
+                        if waiting.is_empty() {
+                            break;
                         }
+                        send(&outbox, &mut sub, waiting);
                     }
                     while let Some(p) = sub.try_next() {
                         send(&outbox, &mut sub, talk.epoch(&p, path).into_bytes());
@@ -258,31 +248,78 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
     run_client(&outbox, wr, forward).await;
 }
 
-async fn next_raw(raw: &mut Option<Receiver<Arc<RawPacket>>>) -> Result<Arc<RawPacket>, RecvError> {
-    match raw {
-        Some(rx) => rx.recv().await,
-        None => std::future::pending().await,
-    }
+/// One client's window on the receiver's packets, open while its WATCH wants them.
+#[derive(Debug, Default)]
+struct RawFeed {
+    rx: Option<Receiver<Arc<RawPacket>>>,
+    /// Packets lost to lag, not yet counted in the client's losses.
+    lagged: u64,
 }
 
-/// `first` and the packets already waiting behind it, as one message for this
-/// client (a burst of a receiver's epoch is one outbox entry, not fifty).
-fn raw_burst(
-    first: &RawPacket,
-    rx: Option<&mut Receiver<Arc<RawPacket>>>,
-    watch: &Watch,
-    sub: &mut Subscription,
-) -> Vec<u8> {
-    let mut out = first.for_client(watch).unwrap_or_default();
-    let Some(rx) = rx else { return out };
-    while out.len() < RAW_MESSAGE_BYTES {
-        match rx.try_recv() {
-            Ok(p) => out.extend(p.for_client(watch).unwrap_or_default()),
-            Err(TryRecvError::Lagged(n)) => sub.lost(n),
-            Err(TryRecvError::Empty | TryRecvError::Closed) => break,
+impl RawFeed {
+    /// Open or close the window as the client's settings now say.
+    fn follow(&mut self, watch: &Watch, publisher: &Publisher) {
+        match (raw::wants_raw(watch, &publisher.device), self.rx.is_some()) {
+            (true, false) => self.rx = Some(publisher.subscribe_raw()),
+            (false, true) => self.rx = None,
+            _ => {}
         }
     }
-    out
+
+    fn is_on(&self) -> bool {
+        self.rx.is_some()
+    }
+
+    /// The next packet; `None` after a lag (counted) or when the tap is gone.
+    async fn next(&mut self) -> Option<Arc<RawPacket>> {
+        let rx = self.rx.as_mut()?;
+        match rx.recv().await {
+            Ok(p) => Some(p),
+            Err(RecvError::Lagged(n)) => {
+                self.lagged += n;
+                None
+            }
+            Err(RecvError::Closed) => {
+                self.rx = None;
+                None
+            }
+        }
+    }
+
+    /// `first` and the packets already waiting behind it, as one message for
+    /// this client (an epoch's burst of frames is one outbox entry, not fifty).
+    fn burst(&mut self, first: &RawPacket, watch: &Watch, sub: &mut Subscription) -> Vec<u8> {
+        let mut out = Vec::new();
+        first.append_for(watch, &mut out);
+        self.take_waiting(watch, &mut out);
+        self.count_lag(sub);
+        out
+    }
+
+    /// Packets still waiting (at shutdown), as one message; empty when none.
+    fn waiting(&mut self, watch: &Watch, sub: &mut Subscription) -> Vec<u8> {
+        let mut out = Vec::new();
+        self.take_waiting(watch, &mut out);
+        self.count_lag(sub);
+        out
+    }
+
+    fn take_waiting(&mut self, watch: &Watch, out: &mut Vec<u8>) {
+        let Some(rx) = self.rx.as_mut() else { return };
+        while out.len() < RAW_MESSAGE_BYTES {
+            match rx.try_recv() {
+                Ok(p) => p.append_for(watch, out),
+                Err(TryRecvError::Lagged(n)) => self.lagged += n,
+                Err(TryRecvError::Empty | TryRecvError::Closed) => break,
+            }
+        }
+    }
+
+    fn count_lag(&mut self, sub: &mut Subscription) {
+        if self.lagged > 0 {
+            sub.lost(std::mem::take(&mut self.lagged));
+        }
+    }
 }
 
 fn send(outbox: &Outbox<Vec<u8>>, sub: &mut Subscription, bytes: Vec<u8>) {

@@ -28,14 +28,14 @@ pub enum RawPacket {
 }
 
 impl RawPacket {
-    /// What a client with these WATCH settings receives of it (gpsd's
-    /// `raw_report`); `None` when nothing.
-    pub fn for_client(&self, watch: &Watch) -> Option<Vec<u8>> {
+    /// Append what a client with these WATCH settings receives of it (gpsd's
+    /// `raw_report`): nothing, the packet, or its hex line.
+    pub fn append_for(&self, watch: &Watch, out: &mut Vec<u8>) {
         match self {
-            RawPacket::Text(t) if watch.raw > 0 || watch.nmea => Some(t.clone()),
-            RawPacket::Binary(b) if watch.raw > 1 => Some(b.clone()),
-            RawPacket::Binary(b) if watch.raw == 1 => Some(hex_line(b).into_bytes()),
-            _ => None,
+            RawPacket::Text(t) if watch.raw > 0 || watch.nmea => out.extend_from_slice(t),
+            RawPacket::Binary(b) if watch.raw > 1 => out.extend_from_slice(b),
+            RawPacket::Binary(b) if watch.raw == 1 => out.extend_from_slice(hex_line(b).as_bytes()),
+            _ => {}
         }
     }
 }
@@ -201,6 +201,12 @@ mod tests {
         assert!(rx.try_recv().is_err());
     }
 
+    fn for_client(p: &RawPacket, w: &Watch) -> Option<Vec<u8>> {
+        let mut out = Vec::new();
+        p.append_for(w, &mut out);
+        (!out.is_empty()).then_some(out)
+    }
+
     /// gpsd.c `raw_report`, mode by mode.
     #[test]
     fn each_mode_gets_what_gpsd_sends() {
@@ -211,16 +217,16 @@ mod tests {
         let nmea = watch("?WATCH={\"nmea\":true}");
         let json = watch("?WATCH={\"json\":true}");
         assert_eq!(
-            ack.for_client(&raw2).unwrap(),
+            for_client(&ack, &raw2).unwrap(),
             [0xb5, 0x62, 0x05, 0x01, 0x02, 0x00, 0x06, 0x00, 0x0e, 0x37]
         );
-        assert_eq!(ack.for_client(&raw1).unwrap(), b"b5620501020006000e37\r\n");
-        assert_eq!(ack.for_client(&nmea), None);
-        assert_eq!(ack.for_client(&json), None);
+        assert_eq!(for_client(&ack, &raw1).unwrap(), b"b5620501020006000e37\r\n");
+        assert_eq!(for_client(&ack, &nmea), None);
+        assert_eq!(for_client(&ack, &json), None);
         for w in [&raw2, &raw1, &nmea] {
-            assert_eq!(text.for_client(w).as_deref(), Some(GGA));
+            assert_eq!(for_client(&text, w).as_deref(), Some(GGA));
         }
-        assert_eq!(text.for_client(&json), None);
+        assert_eq!(for_client(&text, &json), None);
         assert!(wants_raw(&raw1, "/dev/x") && wants_raw(&nmea, "/dev/x") && !wants_raw(&json, "/dev/x"));
         let off = watch("?WATCH={\"enable\":false,\"raw\":2}");
         assert!(!wants_raw(&off, "/dev/x"));
