@@ -154,7 +154,7 @@ mod tests {
     }
 
     fn packets(stream: &[u8], step: usize) -> Vec<RawPacket> {
-        let (tx, mut rx) = broadcast::channel(64);
+        let (tx, mut rx) = broadcast::channel(4096);
         let mut tap = RawTap::new(tx);
         for chunk in stream.chunks(step) {
             tap.push(chunk);
@@ -183,6 +183,52 @@ mod tests {
                 ],
                 "step {step}"
             );
+        }
+    }
+
+    /// Garbage with frames and sentences in it, in chunks of every size: no
+    /// panic, and every packet out is whole (checksums verified), the frames in
+    /// it found.
+    #[test]
+    fn garbage_gives_only_whole_packets() {
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = move || {
+            // xorshift64
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let pvt = frame(NAV_PVT, &[7u8; 92]);
+        let mut stream = Vec::new();
+        for k in 0..200 {
+            let junk: Vec<u8> = (0..next() % 40).map(|_| next() as u8).collect();
+            stream.extend(junk);
+            // sync bytes, NMEA starts and line ends among the junk
+            stream.extend([[0xb5, 0x62].as_slice(), b"$", b"\r\n", b"!AIVDM,"][k % 4]);
+            if k % 3 == 0 {
+                stream.extend(&pvt);
+            }
+            if k % 7 == 0 {
+                stream.extend(GGA);
+            }
+        }
+        for step in [1, 3, 64, 1000] {
+            let out = packets(&stream, step);
+            for p in &out {
+                match p {
+                    RawPacket::Binary(b) => {
+                        assert_eq!(
+                            coastnav_core::ubx::scan(b, 8192),
+                            coastnav_core::ubx::Scan::Frame(b.len())
+                        )
+                    }
+                    RawPacket::Text(t) => assert!(is_sentence(t) && t.ends_with(b"\n"), "{t:?}"),
+                }
+            }
+            let frames = out.iter().filter(|p| **p == RawPacket::Binary(pvt.clone())).count();
+            // junk may swallow a frame's sync; never more than a few
+            assert!(frames >= 60, "step {step}: {frames} of 67 frames");
         }
     }
 
