@@ -7,7 +7,7 @@
 //! differences that are meant are listed, each with its reason, in
 //! `tests/data/gpsd_intended_differences.toml`. The test fails on a difference
 //! not listed and on a listed one that is gone, printing the entries to add or
-//! remove.
+//! remove. Watchers with `raw` 1 and 2 on both must get the same bytes.
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -25,6 +25,9 @@ use harness::{pty, wait_for_log, Daemon};
 
 /// Epochs fed: the cold start's 20 without a time, then its first fixes.
 const EPOCHS: usize = 45;
+/// The most bytes (hex: characters) of the log's start gpsd may drop while its
+/// lexer hunts (measured: 180 bytes, 366 hex characters with their line ends).
+const RAW_HUNT_BYTES: usize = 1000;
 const TABLE: &str = "gpsd_intended_differences.toml";
 const WATCH_JSON: &str = "?WATCH={\"enable\":true,\"json\":true}\n";
 
@@ -156,6 +159,16 @@ fn judge(seen: &[Difference], table: &[Difference]) -> (Vec<Difference>, Vec<Dif
     (add, stale)
 }
 
+/// What a watcher got after the server's reply to its WATCH (the WATCH object's line).
+fn after_watch(bytes: &[u8]) -> &[u8] {
+    let at = bytes
+        .windows(17)
+        .position(|w| w == b"{\"class\":\"WATCH\",")
+        .expect("a WATCH reply");
+    let end = at + bytes[at..].iter().position(|&c| c == b'\n').unwrap() + 1;
+    &bytes[end..]
+}
+
 fn read_table() -> Vec<Difference> {
     let text = std::fs::read_to_string(common::data(TABLE)).unwrap();
     let table: Table = toml::from_str(&text).unwrap_or_else(|e| panic!("{TABLE}: {e}"));
@@ -241,10 +254,14 @@ fn fields_and_types_as_gpsd_sends_them() {
     wait_for_log(&d, "source up", 1);
     let theirs = Watcher::start(&gpsd.addr, WATCH_JSON);
     let ours = Watcher::start(d.gpsd(), WATCH_JSON);
+    // and the raw modes, as gpsmon and `gpspipe -R` ask for them
+    let raw = |addr: &str| [1, 2].map(|mode| Watcher::start(addr, &format!("?WATCH={{\"raw\":{mode}}}\n")));
+    let (their_raw, our_raw) = (raw(&gpsd.addr), raw(d.gpsd()));
     feed_at_real_pace(&mut [&mut gpsd_master, &mut our_master], epochs);
     // the last epoch's reports
     std::thread::sleep(std::time::Duration::from_millis(1500));
     let (theirs, ours) = (lines_of(&theirs.finish()), lines_of(&ours.finish()));
+    let (their_raw, our_raw) = (their_raw.map(|w| w.finish()), our_raw.map(|w| w.finish()));
     let gpsd_log = gpsd.log();
     drop(gpsd);
     let (status, log) = d.terminate();
@@ -269,6 +286,29 @@ fn fields_and_types_as_gpsd_sends_them() {
             .any(|l| l.contains("\"class\":\"TPV\"") && l.contains("\"mode\":3"))
     };
     assert!(fix(&theirs) && fix(&ours), "no 3D fix from both in {EPOCHS} epochs");
+    // raw 1 and 2: what each sends after its WATCH reply, byte for byte the
+    // same, but for the log's first packets, which gpsd's lexer drops while it
+    // hunts for the stream's speed and framing (the log's first 180 bytes)
+    for (mode, (g, c)) in [1, 2].iter().zip(their_raw.iter().zip(&our_raw)) {
+        let (g, c) = (after_watch(g), after_watch(c));
+        assert!(g.len() > 100_000, "raw {mode}: gpsd sent {} bytes", g.len());
+        let skipped = c.len().saturating_sub(g.len());
+        if !c.ends_with(g) || skipped > RAW_HUNT_BYTES {
+            let (g_end, c_end) = (&g[g.len().saturating_sub(60)..], &c[c.len().saturating_sub(60)..]);
+            panic!(
+                "raw {mode}: gpsd sent {} bytes, coastnav {}: not gpsd's stream after at most {RAW_HUNT_BYTES} \
+                 bytes more; gpsd ends {:?}, coastnav {:?}",
+                g.len(),
+                c.len(),
+                String::from_utf8_lossy(g_end),
+                String::from_utf8_lossy(c_end)
+            );
+        }
+        println!(
+            "raw {mode}: {} bytes from gpsd, the same from coastnav after {skipped} more",
+            g.len()
+        );
+    }
     let seen = differences(&shapes(&theirs, "gpsd"), &shapes(&ours, "coastnav"));
     let (add, stale) = judge(&seen, &table);
     let mut msg = String::new();
