@@ -7,7 +7,9 @@
 //! differences that are meant are listed, each with its reason, in
 //! `tests/data/gpsd_intended_differences.toml`. The test fails on a difference
 //! not listed and on a listed one that is gone, printing the entries to add or
-//! remove. Watchers with `raw` 1 and 2 on both must get the same bytes.
+//! remove. `nmea` watchers are compared by the sentences each sends (class
+//! "NMEA", one field per talker and type); watchers with `raw` 1 and 2 on both
+//! must get the same bytes.
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -159,6 +161,19 @@ fn judge(seen: &[Difference], table: &[Difference]) -> (Vec<Difference>, Vec<Dif
     (add, stale)
 }
 
+/// An `nmea` watcher's sentences (after the JSON replies) by talker and type,
+/// as the fields of a class "NMEA" (the type "sentence").
+fn sentences(lines: &[String]) -> BTreeMap<String, BTreeSet<&'static str>> {
+    let mut out = BTreeMap::new();
+    for l in lines.iter().filter(|l| l.starts_with('$')) {
+        let kind = l[1..].split([',', '*']).next().unwrap_or("");
+        out.entry(kind.to_string())
+            .or_insert_with(BTreeSet::new)
+            .insert("sentence");
+    }
+    out
+}
+
 /// What a watcher got after the server's reply to its WATCH (the WATCH object's line).
 fn after_watch(bytes: &[u8]) -> &[u8] {
     let at = bytes
@@ -257,11 +272,14 @@ fn fields_and_types_as_gpsd_sends_them() {
     // and the raw modes, as gpsmon and `gpspipe -R` ask for them
     let raw = |addr: &str| [1, 2].map(|mode| Watcher::start(addr, &format!("?WATCH={{\"raw\":{mode}}}\n")));
     let (their_raw, our_raw) = (raw(&gpsd.addr), raw(d.gpsd()));
+    let nmea = |addr: &str| Watcher::start(addr, "?WATCH={\"enable\":true,\"nmea\":true}\n");
+    let (their_nmea, our_nmea) = (nmea(&gpsd.addr), nmea(d.gpsd()));
     feed_at_real_pace(&mut [&mut gpsd_master, &mut our_master], epochs);
     // the last epoch's reports
     std::thread::sleep(std::time::Duration::from_millis(1500));
     let (theirs, ours) = (lines_of(&theirs.finish()), lines_of(&ours.finish()));
     let (their_raw, our_raw) = (their_raw.map(|w| w.finish()), our_raw.map(|w| w.finish()));
+    let (their_nmea, our_nmea) = (lines_of(&their_nmea.finish()), lines_of(&our_nmea.finish()));
     let gpsd_log = gpsd.log();
     drop(gpsd);
     let (status, log) = d.terminate();
@@ -309,7 +327,10 @@ fn fields_and_types_as_gpsd_sends_them() {
             g.len()
         );
     }
-    let seen = differences(&shapes(&theirs, "gpsd"), &shapes(&ours, "coastnav"));
+    let (mut gpsd_shapes, mut our_shapes) = (shapes(&theirs, "gpsd"), shapes(&ours, "coastnav"));
+    gpsd_shapes.insert("NMEA".into(), sentences(&their_nmea));
+    our_shapes.insert("NMEA".into(), sentences(&our_nmea));
+    let seen = differences(&gpsd_shapes, &our_shapes);
     let (add, stale) = judge(&seen, &table);
     let mut msg = String::new();
     if !add.is_empty() {
