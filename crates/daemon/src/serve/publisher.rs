@@ -4,7 +4,9 @@
 //! epochs at once into its own `server::Outbox` of `queue_depth` messages, so a
 //! client whose socket is full loses the oldest there (counted, logged at most
 //! every few seconds) while it is stuck, not only once it reads again; the
-//! broadcast's own lag (a starved task) is counted the same way.
+//! broadcast's own lag (a starved task) is counted the same way. The receiver's
+//! own packets (`serve::raw`) go out on a second broadcast, to the gpsd clients
+//! whose WATCH asks for them; DEVICE notices on a `watch` counter.
 
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant, SystemTime};
