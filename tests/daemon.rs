@@ -27,7 +27,7 @@ mod gpsd_harness;
 #[path = "common/daemon.rs"]
 mod harness;
 use gpsd_harness::epochs_of;
-use harness::{pty, retry, spawn_run, unix, wait_for_log, wait_with_limit, Daemon, RUN_LIMIT, STARTUP};
+use harness::{accept_within, pty, retry, spawn_run, unix, wait_for_log, wait_with_limit, Daemon, RUN_LIMIT, STARTUP};
 
 fn replay_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("replay")
@@ -1055,24 +1055,6 @@ fn real_log_at_its_real_rate_through_a_pty() {
     let got = reader.join().unwrap();
     assert_eq!(got.len(), expected.len(), "daemon: {stderr}");
     assert_eq!(got[..], expected[..], "daemon lines differ from coastnav replay's");
-}
-
-/// The next connection on `listener` within the start-up bound.
-fn accept_within(listener: &std::net::TcpListener) -> TcpStream {
-    listener.set_nonblocking(true).unwrap();
-    let deadline = Instant::now() + STARTUP;
-    loop {
-        match listener.accept() {
-            Ok((conn, _)) => {
-                conn.set_nonblocking(false).unwrap();
-                return conn;
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock && Instant::now() < deadline => {
-                std::thread::sleep(Duration::from_millis(10));
-            }
-            Err(e) => panic!("no connection from the daemon: {e}"),
-        }
-    }
 }
 
 /// `n` lines from the subscriber, each within the bound.

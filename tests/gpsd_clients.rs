@@ -20,7 +20,7 @@ mod gpsd_harness;
 mod harness;
 
 use gpsd_harness::{epochs_of, feed_at_real_pace, lines_of, Watcher};
-use harness::{pty, wait_for_log, Daemon, RUN_LIMIT};
+use harness::{accept_within, pty, wait_for_log, Daemon, RUN_LIMIT};
 
 const COLD_START: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.ubx.gz";
 
@@ -414,4 +414,53 @@ fn a_raw_client_that_never_reads_holds_nothing_up() {
         t0.elapsed().as_secs_f64()
     );
     drop(stalled);
+}
+
+/// A receiver shared over TCP (a loopback listener playing str2str): its
+/// frames and sentences reach a `raw` 2 watcher byte for byte, as a serial or
+/// replayed receiver's do.
+#[test]
+fn a_tcp_receivers_bytes_pass_through() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, bytes, _) = log_with_nmea(dir.path(), 10);
+    let expected: Vec<u8> = packets(&bytes)
+        .into_iter()
+        .flat_map(|p| match p {
+            Packet::Frame(b) | Packet::Sentence(b) => b,
+        })
+        .collect();
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let sock = dir.path().join("coastnav.sock");
+    let d = Daemon::start(&[
+        "--source",
+        &format!("tcp:{addr}"),
+        "--socket",
+        sock.to_str().unwrap(),
+        "--gpsd",
+        "127.0.0.1:0",
+        "--wait-clients",
+        "1",
+    ]);
+    let mut watcher = std::net::TcpStream::connect(d.gpsd()).unwrap();
+    watcher.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    watcher.write_all(b"?WATCH={\"raw\":2}\n").unwrap();
+    // the daemon connects once its watcher is in
+    let mut receiver = accept_within(&listener);
+    receiver.write_all(&bytes).unwrap();
+    let (mut got, mut buf) = (Vec::new(), [0u8; 65536]);
+    let deadline = Instant::now() + RUN_LIMIT;
+    while Instant::now() < deadline
+        && !(got.windows(8).any(|w| w == b"\"WATCH\",") && after_watch(&got).len() >= expected.len())
+    {
+        match watcher.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => got.extend_from_slice(&buf[..n]),
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+            Err(e) => panic!("{e}"),
+        }
+    }
+    assert_eq!(after_watch(&got), expected);
+    let (status, log) = d.terminate();
+    assert!(status.success(), "{log}");
 }

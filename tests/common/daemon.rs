@@ -155,3 +155,21 @@ pub fn unix(path: &Path) -> UnixStream {
     s.set_read_timeout(Some(RUN_LIMIT)).unwrap();
     s
 }
+
+/// The next connection on `listener` within the start-up bound.
+pub fn accept_within(listener: &std::net::TcpListener) -> std::net::TcpStream {
+    listener.set_nonblocking(true).unwrap();
+    let deadline = Instant::now() + STARTUP;
+    loop {
+        match listener.accept() {
+            Ok((conn, _)) => {
+                conn.set_nonblocking(false).unwrap();
+                return conn;
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock && Instant::now() < deadline => {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            Err(e) => panic!("no connection from the daemon: {e}"),
+        }
+    }
+}
