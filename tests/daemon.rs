@@ -22,9 +22,12 @@ use coastnav_sim::scenario::Scenario;
 use serde_json::Value;
 
 mod common;
+#[path = "common/gpsd.rs"]
+mod gpsd_harness;
 #[path = "common/daemon.rs"]
 mod harness;
-use harness::{pty, retry, spawn_run, unix, wait_for_log, wait_with_limit, Daemon, RUN_LIMIT, STARTUP};
+use gpsd_harness::epochs_of;
+use harness::{accept_within, pty, retry, spawn_run, unix, wait_for_log, wait_with_limit, Daemon, RUN_LIMIT, STARTUP};
 
 fn replay_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("replay")
@@ -292,7 +295,9 @@ fn gpsd_requests_answered_as_gpsd_answers() {
     let dir = tempfile::tempdir().unwrap();
     let ubx = session(dir.path(), 30.0);
     let sock = dir.path().join("coastnav.sock");
-    let d = replay_daemon(&ubx, "x5", &sock, "127.0.0.1:0", 1, &[]);
+    // two watchers start the replay: this client, then one more once this one's
+    // raw 2 (gpsmon's) is off again, so that no receiver bytes come in between
+    let d = replay_daemon(&ubx, "x5", &sock, "127.0.0.1:0", 2, &[]);
     let src = source(&ubx, "x5");
     let s = tcp(d.gpsd());
     let mut r = BufReader::new(s.try_clone().unwrap());
@@ -365,6 +370,8 @@ fn gpsd_requests_answered_as_gpsd_answers() {
     );
     let poll = json(&raw_line(&mut r));
     assert_eq!(poll["class"], "POLL", "{poll}");
+    let mut starter = tcp(d.gpsd());
+    starter.write_all(b"?WATCH={\"enable\":true}\n").unwrap();
     // the reports flow; then DEVICES shows when data last came, as gpsd's `online`
     let tpv = loop {
         let v = json(&raw_line(&mut r));
@@ -786,18 +793,6 @@ fn watch_prints_one_line_per_epoch_from_either_socket() {
     }
 }
 
-/// Split a UBX stream before every RXM-RAWX frame: one chunk per epoch, as a
-/// receiver sends it.
-fn epochs_of(ubx: &[u8]) -> Vec<&[u8]> {
-    let starts: Vec<usize> = (0..ubx.len().saturating_sub(3))
-        .filter(|&i| ubx[i..i + 4] == [SYNC[0], SYNC[1], RXM_RAWX.0, RXM_RAWX.1])
-        .collect();
-    let mut cuts = vec![0];
-    cuts.extend(starts.iter().copied().filter(|&s| s > 0));
-    cuts.push(ubx.len());
-    cuts.windows(2).map(|w| &ubx[w[0]..w[1]]).collect()
-}
-
 /// Point `link` at `target` atomically (a receiver re-plugged under the same name).
 fn relink(link: &Path, target: &Path) {
     let tmp = link.with_extension("new");
@@ -1064,24 +1059,6 @@ fn real_log_at_its_real_rate_through_a_pty() {
     let got = reader.join().unwrap();
     assert_eq!(got.len(), expected.len(), "daemon: {stderr}");
     assert_eq!(got[..], expected[..], "daemon lines differ from coastnav replay's");
-}
-
-/// The next connection on `listener` within the start-up bound.
-fn accept_within(listener: &std::net::TcpListener) -> TcpStream {
-    listener.set_nonblocking(true).unwrap();
-    let deadline = Instant::now() + STARTUP;
-    loop {
-        match listener.accept() {
-            Ok((conn, _)) => {
-                conn.set_nonblocking(false).unwrap();
-                return conn;
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock && Instant::now() < deadline => {
-                std::thread::sleep(Duration::from_millis(10));
-            }
-            Err(e) => panic!("no connection from the daemon: {e}"),
-        }
-    }
 }
 
 /// `n` lines from the subscriber, each within the bound.

@@ -3,7 +3,8 @@
 //! `?DEVICE;`, `?DEVICE={..}`, `?VERSION;`, several on a line) answered in order,
 //! and per epoch TPV, SKY, GST (+ our INTEGRITY when asked) and/or NMEA
 //! sentences as each client's WATCH says; epochs without a time give TPV mode 1
-//! and SKY. Request lines are read into a capped buffer: a client sending
+//! and SKY; with `raw` 1/2 or `nmea` the receiver's own packets too
+//! (`serve::raw`). Request lines are read into a capped buffer: a client sending
 //! endless bytes without a newline costs nothing.
 
 use std::net::SocketAddr;
@@ -12,11 +13,18 @@ use std::time::SystemTime;
 
 use tokio::io::AsyncReadExt;
 use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::broadcast::error::{RecvError, TryRecvError};
+use tokio::sync::broadcast::Receiver;
 
 use crate::render::gpsd::{self, Request, Watch, MAX_REQUEST_BYTES};
 use crate::serve::publisher::{Published, Publisher, Subscription};
+use crate::serve::raw::{self, RawPacket};
 use crate::serve::{accept_loop, run_client, stopped, Outbox, Shutdown};
 use crate::DaemonError;
+
+/// The most raw bytes gathered into one outbox message: a burst of packets
+/// (one epoch of a u-blox F9 is ~5 kB) is one message, a backlog several.
+const RAW_MESSAGE_BYTES: usize = 64 * 1024;
 
 #[derive(Debug)]
 pub struct GpsdServer {
@@ -106,10 +114,15 @@ impl Conversation {
             .collect()
     }
 
+    /// Our one DEVICE as it is now.
+    fn device(&self, publisher: &Publisher) -> gpsd::Device {
+        gpsd::device(&publisher.device, publisher.link, publisher.online())
+    }
+
     /// The reply to one request, as gpsd.c `handle_request` gives it.
     fn answer(&mut self, request: Request, publisher: &Publisher) -> String {
         let path = &*publisher.device;
-        let device = || gpsd::device(path, publisher.link, publisher.online());
+        let device = || self.device(publisher);
         let devices = || gpsd::to_line(&gpsd::devices(path, publisher.link, publisher.online()));
         match request {
             Request::Version => gpsd::to_line(&gpsd::version()),
@@ -168,12 +181,15 @@ impl Conversation {
 async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publisher>, mut shutdown: Shutdown) {
     let (mut rd, wr) = stream.into_split();
     let outbox = Outbox::new(publisher.queue_depth);
-    outbox.push(gpsd::to_line(&gpsd::version()));
+    outbox.push(gpsd::to_line(&gpsd::version()).into_bytes());
     let forward = async {
         let mut talk = Conversation::default();
         let mut lines = LineBuffer::new(MAX_REQUEST_BYTES);
         let path = &*publisher.device;
         let mut scratch = [0u8; 1024];
+        // the receiver's packets, while this client's WATCH wants them
+        let mut raw = RawFeed::default();
+        let mut notices = publisher.device_notices();
         // after the client's end of file: no more requests, reports still flow
         let mut reading = true;
         loop {
@@ -182,10 +198,12 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
                     Ok(n) if n > 0 => {
                         let replies: String =
                             lines.push(&scratch[..n]).iter().map(|l| talk.reply(l, &publisher)).collect();
+                        // subscribed before counted: a client that starts the source gets its first bytes
+                        raw.follow(&talk.watch, &publisher);
                         if talk.watch.enable {
                             sub.count_as_client();
                         }
-                        replies
+                        replies.into_bytes()
                     }
                     _ => {
                         reading = false;
@@ -193,12 +211,33 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
                     }
                 },
                 p = sub.next() => match p {
-                    Some(p) => talk.epoch(&p, path),
+                    Some(p) => talk.epoch(&p, path).into_bytes(),
                     None => return,
                 },
+                seen = notices.changed() => match seen {
+                    // gpsd.c notify_watchers: JSON watchers of the device
+                    Ok(()) if talk.watch.wants_json(path) => gpsd::to_line(&talk.device(&publisher)).into_bytes(),
+                    Ok(()) => continue,
+                    Err(_) => return,
+                },
+                first = raw.next(), if raw.is_on() => match first {
+                    Some(p) => raw.burst(&p, &talk.watch, &mut sub),
+                    None => {
+                        raw.count_lag(&mut sub);
+                        continue;
+                    }
+                },
                 () = stopped(&mut shutdown) => {
+                    // what the engine passed on before its end: raw packets, then epochs
+                    loop {
+                        let waiting = raw.waiting(&talk.watch, &mut sub);
+                        if waiting.is_empty() {
+                            break;
+                        }
+                        send(&outbox, &mut sub, waiting);
+                    }
                     while let Some(p) = sub.try_next() {
-                        send(&outbox, &mut sub, talk.epoch(&p, path));
+                        send(&outbox, &mut sub, talk.epoch(&p, path).into_bytes());
                     }
                     return;
                 }
@@ -209,8 +248,82 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
     run_client(&outbox, wr, forward).await;
 }
 
-fn send(outbox: &Outbox<String>, sub: &mut Subscription, text: String) {
-    if !text.is_empty() && !outbox.push(text) {
+/// One client's window on the receiver's packets, open while its WATCH wants them.
+#[derive(Debug, Default)]
+struct RawFeed {
+    rx: Option<Receiver<Arc<RawPacket>>>,
+    /// Packets lost to lag, not yet counted in the client's losses.
+    lagged: u64,
+}
+
+impl RawFeed {
+    /// Open or close the window as the client's settings now say.
+    fn follow(&mut self, watch: &Watch, publisher: &Publisher) {
+        match (raw::wants_raw(watch, &publisher.device), self.rx.is_some()) {
+            (true, false) => self.rx = Some(publisher.subscribe_raw()),
+            (false, true) => self.rx = None,
+            _ => {}
+        }
+    }
+
+    fn is_on(&self) -> bool {
+        self.rx.is_some()
+    }
+
+    /// The next packet; `None` after a lag (counted) or when the tap is gone.
+    async fn next(&mut self) -> Option<Arc<RawPacket>> {
+        let rx = self.rx.as_mut()?;
+        match rx.recv().await {
+            Ok(p) => Some(p),
+            Err(RecvError::Lagged(n)) => {
+                self.lagged += n;
+                None
+            }
+            Err(RecvError::Closed) => {
+                self.rx = None;
+                None
+            }
+        }
+    }
+
+    /// `first` and the packets already waiting behind it, as one message for
+    /// this client (an epoch's burst of frames is one outbox entry, not fifty).
+    fn burst(&mut self, first: &RawPacket, watch: &Watch, sub: &mut Subscription) -> Vec<u8> {
+        let mut out = Vec::new();
+        first.append_for(watch, &mut out);
+        self.take_waiting(watch, &mut out);
+        self.count_lag(sub);
+        out
+    }
+
+    /// Packets still waiting (at shutdown), as one message; empty when none.
+    fn waiting(&mut self, watch: &Watch, sub: &mut Subscription) -> Vec<u8> {
+        let mut out = Vec::new();
+        self.take_waiting(watch, &mut out);
+        self.count_lag(sub);
+        out
+    }
+
+    fn take_waiting(&mut self, watch: &Watch, out: &mut Vec<u8>) {
+        let Some(rx) = self.rx.as_mut() else { return };
+        while out.len() < RAW_MESSAGE_BYTES {
+            match rx.try_recv() {
+                Ok(p) => p.append_for(watch, out),
+                Err(TryRecvError::Lagged(n)) => self.lagged += n,
+                Err(TryRecvError::Empty | TryRecvError::Closed) => break,
+            }
+        }
+    }
+
+    fn count_lag(&mut self, sub: &mut Subscription) {
+        if self.lagged > 0 {
+            sub.lost(std::mem::take(&mut self.lagged));
+        }
+    }
+}
+
+fn send(outbox: &Outbox<Vec<u8>>, sub: &mut Subscription, bytes: Vec<u8>) {
+    if !bytes.is_empty() && !outbox.push(bytes) {
         sub.lost(1);
     }
 }

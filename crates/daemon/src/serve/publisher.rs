@@ -4,15 +4,19 @@
 //! epochs at once into its own `server::Outbox` of `queue_depth` messages, so a
 //! client whose socket is full loses the oldest there (counted, logged at most
 //! every few seconds) while it is stuck, not only once it reads again; the
-//! broadcast's own lag (a starved task) is counted the same way.
+//! broadcast's own lag (a starved task) is counted the same way. The receiver's
+//! own packets (`serve::raw`) go out on a second broadcast, to the gpsd clients
+//! whose WATCH asks for them; DEVICE notices on a `watch` counter.
 
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant, SystemTime};
 
 use tokio::sync::broadcast::{self, error::RecvError, error::TryRecvError};
+use tokio::sync::watch;
 
 use crate::render::gpsd::{self, Gst, Link, Sky, Tpv};
 use crate::render::nmea;
+use crate::serve::raw::{RawPacket, RawTap};
 use crate::status::{ClientGuard, Stats};
 use coastnav_core::integrity::profile::AlertLimits;
 use coastnav_core::obs::UntimedEpoch;
@@ -21,6 +25,12 @@ use coastnav_core::session::Solution;
 
 /// Lost messages are logged per client at most this often.
 const DROP_LOG_INTERVAL: Duration = Duration::from_secs(10);
+/// Raw packets the broadcast holds per epoch of `queue_depth`: a u-blox F9
+/// with every message on sends ~55 frames an epoch (the cold-start log: 31176
+/// frames in 582 epochs); bounded, so a huge `queue_depth` costs no more than
+/// [`MAX_RAW_BACKLOG`] slots.
+const RAW_PACKETS_PER_EPOCH: usize = 64;
+const MAX_RAW_BACKLOG: usize = 1 << 16;
 
 /// What was published: a solved epoch, or one without a time (for gpsd clients
 /// only). Inline: each is allocated once, in its `Arc<Published>`.
@@ -141,6 +151,8 @@ impl Published {
 #[derive(Debug)]
 pub struct Publisher {
     tx: broadcast::Sender<Arc<Published>>,
+    /// The receiver's packets, for gpsd raw/nmea clients.
+    raw_tx: broadcast::Sender<Arc<RawPacket>>,
     latest: Mutex<Option<Arc<Published>>>,
     /// The gpsd DEVICE path: the source as given.
     pub device: Arc<str>,
@@ -148,8 +160,12 @@ pub struct Publisher {
     pub link: Link,
     /// Messages each client may have waiting.
     pub queue_depth: usize,
-    /// When the source last gave bytes, while it is up (gpsd's `online`).
+    /// Since when the source is up, or when it last gave bytes (gpsd's `online`).
     online: Mutex<Option<SystemTime>>,
+    /// Counts the times the source came up and gave its first bytes: each is a
+    /// DEVICE notice to gpsd watchers, as gpsd sends one when it has identified
+    /// a device's driver from its first packets.
+    device_seen: watch::Sender<u64>,
     pub stats: Arc<Stats>,
     /// The `$GPTXT` naming the alert-limit profile, sent to each NMEA consumer first.
     pub nmea_profile: Arc<str>,
@@ -161,10 +177,14 @@ impl Publisher {
             link,
             nmea_profile: nmea::profile_txt(limits).into(),
             tx: broadcast::Sender::new(queue_depth),
+            raw_tx: broadcast::Sender::new(
+                (queue_depth.saturating_mul(RAW_PACKETS_PER_EPOCH)).clamp(1, MAX_RAW_BACKLOG),
+            ),
             latest: Mutex::new(None),
             device: device.into(),
             queue_depth,
             online: Mutex::new(None),
+            device_seen: watch::Sender::new(0),
             stats,
         }
     }
@@ -193,14 +213,35 @@ impl Publisher {
         self.latest.lock().unwrap_or_else(|e| e.into_inner()).clone()
     }
 
-    /// The source gave bytes (now), or went down (`false`: no time).
+    /// The source is up or gave bytes (now), or went down (`false`: no time).
     pub fn source_online(&self, online: bool) {
         *self.online.lock().unwrap_or_else(|e| e.into_inner()) = online.then(SystemTime::now);
     }
 
-    /// When the source last gave bytes, if it is up: the DEVICE's `activated`.
+    /// The source came up and gave its first bytes: gpsd watchers get a DEVICE.
+    pub fn device_seen(&self) {
+        self.device_seen.send_modify(|n| *n += 1);
+    }
+
+    /// The DEVICE notices from now on ([`Publisher::device_seen`]).
+    pub fn device_notices(&self) -> watch::Receiver<u64> {
+        self.device_seen.subscribe()
+    }
+
+    /// Since when the source is up or when it last gave bytes: the DEVICE's `activated`.
     pub fn online(&self) -> Option<SystemTime> {
         *self.online.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The engine thread's tap: its input bytes in, the receiver's packets out
+    /// to [`Publisher::subscribe_raw`].
+    pub fn raw_tap(&self) -> RawTap {
+        RawTap::new(self.raw_tx.clone())
+    }
+
+    /// The receiver's packets from now on (lag: [`Subscription::lost`]).
+    pub fn subscribe_raw(&self) -> broadcast::Receiver<Arc<RawPacket>> {
+        self.raw_tx.subscribe()
     }
 
     /// A new client's window on the epochs published from now on.
@@ -278,7 +319,7 @@ impl Subscription {
         }
     }
 
-    /// Count `n` messages this client lost (here or in its outbox).
+    /// Count `n` messages this client lost (here, in its outbox or of its raw packets).
     pub fn lost(&mut self, n: u64) {
         self.dropped += n;
         self.stats.add_dropped(n);
@@ -286,7 +327,7 @@ impl Subscription {
         if self.last_log.is_none_or(|t| now.duration_since(t) >= DROP_LOG_INTERVAL) {
             self.last_log = Some(now);
             tracing::warn!(
-                "client {} is too slow: {n} epochs dropped ({} in all)",
+                "client {} is too slow: {n} messages dropped ({} in all)",
                 self.client,
                 self.dropped
             );
@@ -296,6 +337,6 @@ impl Subscription {
 
 impl Drop for Subscription {
     fn drop(&mut self) {
-        tracing::debug!("client {} gone ({} epochs dropped)", self.client, self.dropped);
+        tracing::debug!("client {} gone ({} messages dropped)", self.client, self.dropped);
     }
 }
