@@ -1,8 +1,9 @@
 //! ARAIM MHSS on one epoch: ten GPS satellites and the clock-prior row, single faults
-//! (the default ADD parameters). `cargo bench --bench araim`.
+//! (the default ADD parameters); and its cost as the sky grows, 4 to MAX_SV
+//! satellites. `cargo bench --bench araim`.
 
-use coastnav_core::integrity::araim::{mhss, AraimConfig, AraimRow, RowKind};
-use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use coastnav_core::integrity::araim::{mhss, AraimConfig, AraimRow, RowKind, MAX_ROWS};
+use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
 use nalgebra::Vector4;
 
 /// Azimuth and elevation, deg, of ten satellites, and a post-fit residual, m.
@@ -20,8 +21,27 @@ const SKY: [(f64, f64, f64); 10] = [
 ];
 
 fn epoch() -> Vec<AraimRow> {
+    with_clock(SKY.to_vec())
+}
+
+/// n satellites spread over the sky: golden-angle azimuths, elevations 10-85 deg,
+/// residuals of a metre's size.
+fn sky(n: usize) -> Vec<(f64, f64, f64)> {
+    (0..n)
+        .map(|i| {
+            let f = (i as f64 + 0.5) / n as f64;
+            (
+                (i as f64 * 137.508) % 360.0,
+                10.0 + 75.0 * f,
+                ((i * 7919) % 13) as f64 / 6.5 - 1.0,
+            )
+        })
+        .collect()
+}
+
+fn with_clock(sky: Vec<(f64, f64, f64)>) -> Vec<AraimRow> {
     let cfg = AraimConfig::default();
-    let mut rows: Vec<AraimRow> = SKY
+    let mut rows: Vec<AraimRow> = sky
         .iter()
         .enumerate()
         .map(|(i, &(az_deg, el_deg, residual_m))| {
@@ -59,6 +79,16 @@ fn araim(c: &mut Criterion) {
     c.bench_function("mhss_10sv_clock", |b| {
         b.iter(|| mhss(black_box(&rows), black_box(&cfg)).unwrap())
     });
+    let mut g = c.benchmark_group("mhss_by_satellites");
+    for n in [4, 6, 8, 10, 12, 16, 24, 32].into_iter().filter(|n| *n < MAX_ROWS) {
+        let rows = with_clock(sky(n));
+        let out = mhss(&rows, &cfg).unwrap();
+        println!("{n} satellites + clock: {} fault modes", out.fault_modes);
+        g.bench_with_input(BenchmarkId::from_parameter(n), &rows, |b, rows| {
+            b.iter(|| mhss(black_box(rows), black_box(&cfg)).unwrap())
+        });
+    }
+    g.finish();
 }
 
 criterion_group!(benches, araim);
