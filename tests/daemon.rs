@@ -1030,15 +1030,7 @@ fn real_log_at_its_real_rate_through_a_pty() {
     let expected = String::from_utf8(replay_jsonl(&file)).unwrap();
     let (mut master, _slave, slave_path) = pty();
     let sock = dir.path().join("coastnav.sock");
-    let d = Daemon::start(&[
-        "-v",
-        "--source",
-        &format!("serial:{}", slave_path.display()),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
-        "off",
-    ]);
+    let d = Daemon::serving(&format!("serial:{}", slave_path.display()), dir.path(), "off", &["-v"]);
     let client = unix(&sock);
     let reader = std::thread::spawn(move || {
         BufReader::new(client)
@@ -1087,17 +1079,12 @@ fn tcp_receiver_dropped_and_reconnected() {
     let addr = listener.local_addr().unwrap();
     let sock = dir.path().join("coastnav.sock");
     // the source starts once the subscriber is in: it sees every epoch
-    let d = Daemon::start(&[
-        "-v",
-        "--source",
+    let d = Daemon::serving(
         &format!("tcp:{addr}"),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
+        dir.path(),
         "off",
-        "--wait-clients",
-        "1",
-    ]);
+        &["-v", "--wait-clients", "1"],
+    );
     let client = unix(&sock);
     let (tx, lines) = mpsc::channel();
     std::thread::spawn(move || {

@@ -85,18 +85,12 @@ fn log_with_nmea(dir: &Path, n: usize) -> (std::path::PathBuf, Vec<u8>, Vec<Stri
 }
 
 fn replay(ubx: &Path, dir: &Path, clients: usize) -> Daemon {
-    let sock = dir.join("coastnav.sock");
-    Daemon::start(&[
-        "--source",
+    Daemon::serving(
         &format!("replay:{}?pace=max", ubx.display()),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
+        dir,
         "127.0.0.1:0",
-        "--exit-at-end",
-        "--wait-clients",
-        &clients.to_string(),
-    ])
+        &["--exit-at-end", "--wait-clients", &clients.to_string()],
+    )
 }
 
 /// What a watcher got after the daemon's own VERSION/DEVICES/WATCH lines.
@@ -268,16 +262,12 @@ fn gpsmon_shows_coastnavs_ublox_stream() {
     let epochs = epochs_of(&all);
     let (mut rx_master, _rx_slave, rx_tty) = pty();
     let dir = tempfile::tempdir().unwrap();
-    let sock = dir.path().join("coastnav.sock");
-    let d = Daemon::start(&[
-        "-v",
-        "--source",
+    let d = Daemon::serving(
         &format!("serial:{}", rx_tty.display()),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
+        dir.path(),
         "127.0.0.1:0",
-    ]);
+        &["-v"],
+    );
     wait_for_log(&d, "source up", 1);
     // gpsmon's terminal: a pty of 120 x 40 (curses reads LINES/COLUMNS)
     let (term_master, term_slave, term_tty) = pty();
@@ -385,20 +375,18 @@ fn a_raw_client_that_never_reads_holds_nothing_up() {
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("coastnav.toml");
     std::fs::write(&config, "[daemon]\nqueue_depth = 4\n").unwrap();
-    let sock = dir.path().join("coastnav.sock");
-    let d = Daemon::start(&[
-        "--config",
-        config.to_str().unwrap(),
-        "--source",
+    let d = Daemon::serving(
         &format!("replay:{}?pace=max", common::data(COLD_START).display()),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
+        dir.path(),
         "127.0.0.1:0",
-        "--exit-at-end",
-        "--wait-clients",
-        "1",
-    ]);
+        &[
+            "--config",
+            config.to_str().unwrap(),
+            "--exit-at-end",
+            "--wait-clients",
+            "1",
+        ],
+    );
     let mut stalled = std::net::TcpStream::connect(d.gpsd()).unwrap();
     stalled.write_all(b"?WATCH={\"raw\":1}\n").unwrap();
     let t0 = Instant::now();
@@ -431,17 +419,12 @@ fn a_tcp_receivers_bytes_pass_through() {
         .collect();
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let addr = listener.local_addr().unwrap();
-    let sock = dir.path().join("coastnav.sock");
-    let d = Daemon::start(&[
-        "--source",
+    let d = Daemon::serving(
         &format!("tcp:{addr}"),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
+        dir.path(),
         "127.0.0.1:0",
-        "--wait-clients",
-        "1",
-    ]);
+        &["--wait-clients", "1"],
+    );
     let mut watcher = std::net::TcpStream::connect(d.gpsd()).unwrap();
     watcher.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
     watcher.write_all(b"?WATCH={\"raw\":2}\n").unwrap();

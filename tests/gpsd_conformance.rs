@@ -256,16 +256,12 @@ fn fields_and_types_as_gpsd_sends_them() {
     let (mut our_master, _our_slave, our_tty) = pty();
     let gpsd = RealGpsd::start(&gpsd_tty);
     let dir = tempfile::tempdir().unwrap();
-    let sock = dir.path().join("coastnav.sock");
-    let d = Daemon::start(&[
-        "-v",
-        "--source",
+    let d = Daemon::serving(
         &format!("serial:{}", our_tty.display()),
-        "--socket",
-        sock.to_str().unwrap(),
-        "--gpsd",
+        dir.path(),
         "127.0.0.1:0",
-    ]);
+        &["-v"],
+    );
     wait_for_log(&d, "source up", 1);
     let theirs = Watcher::start(&gpsd.addr, WATCH_JSON);
     let ours = Watcher::start(d.gpsd(), WATCH_JSON);

@@ -60,6 +60,18 @@ impl Daemon {
         Daemon { child, stderr, gpsd }
     }
 
+    /// `coastnav run --source SOURCE --socket DIR/coastnav.sock --gpsd GPSD EXTRA...`:
+    /// the shape of most daemon tests (`gpsd` "127.0.0.1:0" or "off").
+    pub fn serving(source: &str, dir: &Path, gpsd: &str, extra: &[&str]) -> Daemon {
+        let sock = dir.join("coastnav.sock");
+        let args = [
+            &["--source", source, "--socket", sock.to_str().unwrap(), "--gpsd", gpsd][..],
+            extra,
+        ]
+        .concat();
+        Daemon::start(&args)
+    }
+
     /// Its stderr so far.
     pub fn log(&self) -> String {
         self.stderr.lock().unwrap().clone()
