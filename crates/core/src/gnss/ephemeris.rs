@@ -132,12 +132,12 @@ pub struct SatState {
 
 /// Position, velocity and the anomaly of one orbit evaluation.
 #[derive(Debug, Clone, Copy)]
-struct Orbit {
-    pos_ecef_m: Vector3<f64>,
-    vel_ecef_mps: Vector3<f64>,
-    e_anom: f64,
+pub(crate) struct Orbit {
+    pub(crate) pos_ecef_m: Vector3<f64>,
+    pub(crate) vel_ecef_mps: Vector3<f64>,
+    pub(crate) e_anom: f64,
     /// dE/dt, rad/s.
-    e_dot_radps: f64,
+    pub(crate) e_dot_radps: f64,
 }
 
 /// Kepler's equation tolerance (docs/measurement-model.md: iterate to 1e-12 rad).
@@ -192,9 +192,9 @@ impl GpsEphemeris {
     }
 
     /// Eccentric anomaly at GPS time `t`.
-    fn eccentric_anomaly(&self, tk_s: f64) -> f64 {
+    fn eccentric_anomaly(&self, tk_s: f64, mu_m3ps2: f64) -> f64 {
         let a = self.sqrt_a_sqrtm * self.sqrt_a_sqrtm;
-        let n = (MU_M3PS2 / (a * a * a)).sqrt() + self.delta_n_radps;
+        let n = (mu_m3ps2 / (a * a * a)).sqrt() + self.delta_n_radps;
         let m = self.m0_rad + n * tk_s;
         let mut e_anom = m;
         for _ in 0..KEPLER_MAX_ITER {
@@ -211,7 +211,7 @@ impl GpsEphemeris {
     /// Satellite clock offset at GPS time `t` (s): polynomial + relativistic - TGD.
     pub fn clock_s(&self, t: &GpsTime) -> f64 {
         let tk = wrap_week(t.diff_s(&self.toe()));
-        self.clock_with_anomaly_s(t, self.eccentric_anomaly(tk))
+        self.clock_with_anomaly_s(t, self.eccentric_anomaly(tk, MU_M3PS2))
     }
 
     fn clock_with_anomaly_s(&self, t: &GpsTime, e_anom: f64) -> f64 {
@@ -252,10 +252,16 @@ impl GpsEphemeris {
     /// Position (Table 20-IV) and its analytic time derivative at `t`: each step of
     /// the table differentiated by the chain rule (docs/measurement-model.md).
     fn orbit(&self, t: &GpsTime) -> Orbit {
+        self.orbit_mu(t, MU_M3PS2)
+    }
+
+    /// [`GpsEphemeris::orbit`] with the system's own gravitational constant: the same
+    /// Keplerian model serves Galileo (OS SIS ICD 5.1.1, its own mu) through this.
+    pub(crate) fn orbit_mu(&self, t: &GpsTime, mu_m3ps2: f64) -> Orbit {
         let tk = wrap_week(t.diff_s(&self.toe()));
         let a = self.sqrt_a_sqrtm * self.sqrt_a_sqrtm;
-        let n = (MU_M3PS2 / (a * a * a)).sqrt() + self.delta_n_radps;
-        let e_anom = self.eccentric_anomaly(tk);
+        let n = (mu_m3ps2 / (a * a * a)).sqrt() + self.delta_n_radps;
+        let e_anom = self.eccentric_anomaly(tk, mu_m3ps2);
         let (se, ce) = e_anom.sin_cos();
         let one_minus_ecos = 1.0 - self.e * ce;
         let e_dot = n / one_minus_ecos;

@@ -4,6 +4,7 @@
 pub mod constants;
 pub mod corrections;
 pub mod ephemeris;
+pub mod galileo;
 pub mod geodesy;
 pub mod geoid;
 pub mod leap;

@@ -13,6 +13,8 @@ use ublox::proto23::{PacketRef, Proto23};
 use ublox::{Parser, ParserError, UbxPacket};
 
 use crate::gnss::constants::MAX_GPS_PRN;
+use crate::gnss::galileo::inav::{InavCounts, InavDecoder, InavOutput};
+use crate::gnss::galileo::GalStore;
 use crate::gnss::lnav::{LnavDecoder, LnavOutput};
 use crate::gnss::time::GpsTime;
 use crate::obs::{EpochObs, IngestEvent, ReceiverClock, ReceiverFix, SatObs, SatSeen, UntimedEpoch};
@@ -21,6 +23,12 @@ use crate::ubx::{
     GNSS_GPS, NAV_CLOCK, NAV_PVT, OVERHEAD, RAWX_HEADER_LEN, RAWX_MEAS_LEN, REC_CLK_RESET, REC_LEAP_VALID, RXM_RAWX,
     RXM_SFRBX, SIG_GPS_L1CA, SYNC, TRK_CP_VALID, TRK_PR_VALID,
 };
+
+/// RXM-SFRBX gnssId of Galileo and its I/NAV sigIds, E1-B and E5b-I (u-blox F9 interface
+/// description, "GNSS identifiers" / "Signal identifiers"); 0 is the M8's reserved byte,
+/// whose Galileo frames are E1-B.
+const GNSS_GALILEO: u8 = 2;
+const SIG_GAL_INAV: [u8; 3] = [0, 1, 5];
 
 /// NAV-PVT flags bit 0: gnssFixOK.
 const PVT_FIX_OK: u8 = 0x01;
@@ -76,12 +84,20 @@ pub struct UbxDecoder {
     parser: Parser<Vec<u8>, Proto23>,
     lnav: LnavDecoder,
     counts: UbxCounts,
+    galileo: Galileo,
     framed_bytes: u64,
     week: Option<u32>,
     early: Early,
     /// The last bytes of the stream: what the parser still holds is a suffix of
     /// them, rescanned at the end (a stale header must not hide the frames after it).
     tail: Vec<u8>,
+}
+
+/// Galileo I/NAV pages and what they gave, beside the GPS path (which they never touch).
+#[derive(Default)]
+struct Galileo {
+    inav: InavDecoder,
+    store: GalStore,
 }
 
 /// Subframes heard before the first RAWX gave the week (a cold start, or a log that
@@ -104,6 +120,7 @@ impl UbxDecoder {
             parser: ublox::ParserBuilder::new().with_protocol::<Proto23>().with_vec_buffer(),
             lnav: LnavDecoder::new(),
             counts: UbxCounts::default(),
+            galileo: Galileo::default(),
             framed_bytes: 0,
             week: None,
             early: Vec::new(),
@@ -126,6 +143,7 @@ impl UbxDecoder {
         let mut state = State {
             counts: &mut self.counts,
             lnav: &mut self.lnav,
+            galileo: &mut self.galileo,
             week: &mut self.week,
             early: &mut self.early,
             framed: 0,
@@ -174,12 +192,23 @@ impl UbxDecoder {
     pub fn counts(&self) -> &UbxCounts {
         &self.counts
     }
+
+    /// Galileo ephemerides, NeQuick coefficients and time offsets decoded from I/NAV.
+    pub fn galileo(&self) -> &GalStore {
+        &self.galileo.store
+    }
+
+    /// Galileo I/NAV pages by outcome.
+    pub fn inav_counts(&self) -> &InavCounts {
+        self.galileo.inav.counts()
+    }
 }
 
 /// The decoder's mutable parts, split from the parser the iterator borrows.
 struct State<'a> {
     counts: &'a mut UbxCounts,
     lnav: &'a mut LnavDecoder,
+    galileo: &'a mut Galileo,
     week: &'a mut Option<u32>,
     early: &'a mut Early,
     framed: u64,
@@ -268,6 +297,10 @@ impl State<'_> {
     }
 
     fn sfrbx(&mut self, s: &ublox::rxm_sfrbx::RxmSfrbxRef<'_>, out: &mut Vec<IngestEvent>) {
+        if s.gnss_id() == GNSS_GALILEO {
+            self.sfrbx_galileo(s);
+            return;
+        }
         // sigId (byte 2, `reserved1` in the crate): L2C/L5 frames carry CNAV, not LNAV
         if s.gnss_id() != GNSS_GPS || s.reserved1() != SIG_GPS_L1CA {
             return;
@@ -278,6 +311,25 @@ impl State<'_> {
             Some(week) => self.decode_lnav(s.sv_id(), &words, week, out),
             None if self.early.len() < EARLY_SUBFRAMES => self.early.push((s.sv_id(), words)),
             None => self.counts.lnav_no_week += 1,
+        }
+    }
+
+    /// One I/NAV page (8 words); what it completes goes to the Galileo store.
+    fn sfrbx_galileo(&mut self, s: &ublox::rxm_sfrbx::RxmSfrbxRef<'_>) {
+        if !SIG_GAL_INAV.contains(&s.reserved1()) {
+            return;
+        }
+        let words: ArrayVec<u32, 16> = s.dwrd().take(16).collect();
+        let (prn, g) = (s.sv_id(), &mut *self.galileo);
+        match g.inav.push(prn, &words, *self.week) {
+            Ok(Some(InavOutput::Ephemeris(e))) => {
+                g.store.insert(e);
+            }
+            Ok(Some(InavOutput::Iono(k))) => g.store.iono = Some(k),
+            Ok(Some(InavOutput::Utc(u, leap_s))) => g.store.gst_utc = Some((u, leap_s)),
+            Ok(Some(InavOutput::Ggto(o))) => g.store.gst_gps = Some(o),
+            Ok(None) => {}
+            Err(e) => tracing::debug!(prn, error = %e, "I/NAV page rejected"),
         }
     }
 

@@ -7,6 +7,10 @@
 //! (23 characters, then 4X,4D19.12), and non-GPS records are skipped by that: every line
 //! up to the next one with a non-blank column 1 belongs to the record (GLONASS and SBAS have
 //! 4 lines, Galileo, BeiDou, QZSS and NavIC 8).
+//!
+//! Galileo (`E`) records of RINEX 3 files are read too, into [`NavData::galileo`], with
+//! the header's `GAL` NeQuick coefficients and `GAUT` / `GAGP` (`GPGA`) time offsets; the
+//! GPS results and counts are the same with or without them.
 
 use std::io::BufRead;
 use std::path::Path;
@@ -16,6 +20,7 @@ use super::{
 };
 use crate::gnss::corrections::{KlobucharParams, UtcParams};
 use crate::gnss::ephemeris::GpsEphemeris;
+use crate::gnss::galileo::{GalEphemeris, GalHealth, GalNavSource, GstOffset, NequickCoeffs};
 use crate::gnss::lnav::{fit_interval_h, resolve_week_8bit, ura_index_to_m};
 use crate::gnss::time::{resolve_week_10bit, GpsTime};
 
@@ -32,6 +37,16 @@ pub struct NavData {
     pub utc: Option<UtcParams>,
     pub leap_s: Option<i32>,
     pub skipped: NavSkipCounts,
+    /// Galileo ephemerides (I/NAV and F/NAV) in file order (RINEX 3).
+    pub galileo: Vec<GalEphemeris>,
+    /// IONOSPHERIC CORR GAL: NeQuick-G ai0-ai2.
+    pub galileo_iono: Option<NequickCoeffs>,
+    /// TIME SYSTEM CORR GAUT: GST - UTC.
+    pub gst_utc: Option<GstOffset>,
+    /// TIME SYSTEM CORR GAGP (3.02+) or GPGA (3.00-3.01): GST - GPS, the GGTO.
+    pub gst_gps: Option<GstOffset>,
+    /// Galileo records left out: malformed, PRN outside 1-36 or a value out of range.
+    pub galileo_skipped: usize,
 }
 
 /// Records the reader left out.
@@ -92,6 +107,9 @@ struct NavHeader {
     /// a0 (s), a1 (s/s), tot (s), week of tot.
     utc_poly: Option<(f64, f64, f64, u32)>,
     leap: Option<LeapRecord>,
+    gal_iono: Option<[f64; 3]>,
+    gaut: Option<GstOffset>,
+    gagp: Option<GstOffset>,
 }
 
 /// LEAP SECONDS: current and (RINEX 3.01+) scheduled values.
@@ -110,6 +128,9 @@ fn parse_text(text: Box<dyn BufRead>, name: &str) -> Result<NavData, RinexError>
     let mut data = NavData::default();
     read_records(&mut lines, layout, &mut data)?;
     data.leap_s = header.leap.map(|l| l.dt_ls_s);
+    data.galileo_iono = header.gal_iono.map(|ai| NequickCoeffs { ai });
+    data.gst_utc = header.gaut;
+    data.gst_gps = header.gagp;
     data.iono = header
         .alpha
         .zip(header.beta)
@@ -202,8 +223,11 @@ fn apply_header_line(h: &mut NavHeader, line: &[u8], layout: Layout) -> Result<(
         b"IONOSPHERIC CORR" => match field(line, 0, 4) {
             b"GPSA" => h.alpha = Some(reals(line, 5, 12)?),
             b"GPSB" => h.beta = Some(reals(line, 5, 12)?),
+            b"GAL " => h.gal_iono = Some(reals(line, 5, 12)?),
             _ => {}
         },
+        b"TIME SYSTEM CORR" if field(line, 0, 4) == b"GAUT" => h.gaut = Some(time_corr(line)?),
+        b"TIME SYSTEM CORR" if matches!(field(line, 0, 4), b"GAGP" | b"GPGA") => h.gagp = Some(time_corr(line)?),
         // RINEX 2: 3X,2D19.12,2I9
         b"DELTA-UTC: A0,A1,T,W" => {
             let [a0, a1] = reals(line, 3, 19)?;
@@ -254,6 +278,21 @@ fn apply_header_line(h: &mut NavHeader, line: &[u8], layout: Layout) -> Result<(
     Ok(())
 }
 
+/// A TIME SYSTEM CORR record: A4,1X,D17.10,D16.9,I7,I5 (a0, a1, reference time, week).
+fn time_corr(line: &[u8]) -> Result<GstOffset, String> {
+    let real = |start, width| {
+        parse_real(field(line, start, width))
+            .map_err(|e| e.to_string())
+            .map(|v| v.unwrap_or(0.0))
+    };
+    Ok(GstOffset {
+        a0_s: real(5, 17)?,
+        a1_s_per_s: real(22, 16)?,
+        t_ref_s: int_or_zero(line, 38, 7)? as f64,
+        week: week(int_or_zero(line, 45, 5)?)?,
+    })
+}
+
 fn int_or_zero(line: &[u8], start: usize, width: usize) -> Result<i64, String> {
     Ok(int_field(line, start, width)?.unwrap_or(0))
 }
@@ -300,6 +339,12 @@ fn read_records(lines: &mut TextLines, layout: Layout, data: &mut NavData) -> Re
         }
         if !record_start(line, layout) {
             data.skipped.skipped_lines += 1;
+            continue;
+        }
+        if layout.v3 && line.first() == Some(&b'E') {
+            data.skipped.non_gps_records += 1;
+            let first = line.to_vec();
+            read_galileo(lines, &first, layout, data)?;
             continue;
         }
         if layout.v3 && line.first() != Some(&b'G') {
@@ -492,6 +537,89 @@ fn ephemeris(head: &RecordHead, v: &RecordValues) -> Result<GpsEphemeris, String
         } else {
             fit
         },
+    })
+}
+
+/// One Galileo record (its first line read): kept in `data.galileo` or counted in
+/// `data.galileo_skipped`, never touching the GPS counts.
+fn read_galileo(lines: &mut TextLines, line: &[u8], layout: Layout, data: &mut NavData) -> Result<(), RinexError> {
+    let head = match parse_record_head(line, layout) {
+        Ok(h) => h,
+        Err(reason) => {
+            data.galileo_skipped += 1;
+            tracing::warn!(file = %lines.name, line = lines.line_no(), "skipping Galileo nav record: {reason}");
+            return skip_continuation_lines(lines);
+        }
+    };
+    let mut values: RecordValues = [[None; 4]; GPS_RECORD_LINES];
+    let first_line = read_values(line, 0, layout, &mut values[0]);
+    let parsed = read_body(lines, layout, &mut values, first_line)?.and_then(|()| galileo_ephemeris(&head, &values));
+    match parsed.and_then(|e| e.check_ranges().map(|()| e).map_err(|e| e.to_string())) {
+        Ok(e) => data.galileo.push(e),
+        Err(reason) => {
+            data.galileo_skipped += 1;
+            tracing::warn!(file = %lines.name, line = lines.line_no(), "skipping Galileo nav record: {reason}");
+        }
+    }
+    Ok(())
+}
+
+/// RINEX 3 data-source bits (Table A8): 0 I/NAV E1-B, 1 F/NAV E5a-I, 2 I/NAV E5b-I.
+const GAL_SOURCE_FNAV: u32 = 1 << 1;
+
+/// Build a Galileo set. Same orbit lines as GPS; line 5 holds the data sources and the
+/// GAL week (= GPS week), line 6 SISA, health and the two BGDs.
+fn galileo_ephemeris(head: &RecordHead, v: &RecordValues) -> Result<GalEphemeris, String> {
+    let get = |n: usize, k: usize| v[n][k].unwrap_or(0.0);
+    let need = |n: usize, k: usize, what: &str| v[n][k].ok_or_else(|| format!("blank {what}"));
+    let whole = |x: f64, max: f64, what: &str| -> Result<u32, String> {
+        let r = x.round();
+        if (0.0..=max).contains(&r) {
+            Ok(r as u32)
+        } else {
+            Err(format!("{what} {x} out of range"))
+        }
+    };
+    if !(1..=i64::from(crate::gnss::galileo::MAX_GAL_PRN)).contains(&head.prn) {
+        return Err(format!("Galileo PRN {} outside 1-36", head.prn));
+    }
+    let week = whole(need(5, 2, "GAL week")?, 100_000.0, "GAL week")?;
+    let sources = whole(get(5, 1), 1023.0, "data sources")?;
+    let sisa = get(6, 0);
+    Ok(GalEphemeris {
+        prn: head.prn as u8,
+        source: if sources & GAL_SOURCE_FNAV != 0 {
+            GalNavSource::Fnav
+        } else {
+            GalNavSource::Inav
+        },
+        week,
+        toe_s: need(3, 0, "toe")?,
+        toc_s: head.toc.diff_s(&GpsTime { week, tow_s: 0.0 }),
+        af0_s: get(0, 1),
+        af1_s_per_s: get(0, 2),
+        af2_s_per_s2: get(0, 3),
+        iod_nav: whole(get(1, 0), 1023.0, "IODnav")? as u16,
+        crs_m: get(1, 1),
+        delta_n_radps: get(1, 2),
+        m0_rad: get(1, 3),
+        cuc_rad: get(2, 0),
+        e: get(2, 1),
+        cus_rad: get(2, 2),
+        sqrt_a_sqrtm: need(2, 3, "sqrt(A)")?,
+        cic_rad: get(3, 1),
+        omega0_rad: get(3, 2),
+        cis_rad: get(3, 3),
+        i0_rad: get(4, 0),
+        crc_m: get(4, 1),
+        omega_rad: get(4, 2),
+        omega_dot_radps: get(4, 3),
+        idot_radps: get(5, 0),
+        // negative: no accuracy prediction available (NAPA)
+        sisa_m: if sisa < 0.0 { f64::INFINITY } else { sisa },
+        health: GalHealth::from_rinex_bits(whole(get(6, 1), 511.0, "SV health")? as u16),
+        bgd_e1e5a_s: get(6, 2),
+        bgd_e1e5b_s: get(6, 3),
     })
 }
 

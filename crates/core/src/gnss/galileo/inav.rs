@@ -1,0 +1,513 @@
+//! Galileo I/NAV (E1-B, E5b-I) nominal pages -> ephemerides, per OS SIS ICD 4.3.
+//!
+//! A nominal page is an even and an odd half of 120 bits (the 6 tail bits each side
+//! dropped by the receiver): even/odd flag, page type, 112 data bits, tail | even/odd
+//! flag, page type, 16 data bits, 40 reserved (OSNMA), 22 SAR, 2 spare, CRC-24Q,
+//! 8 reserved, tail (Table 38). The CRC covers the 196 bits before it (both halves
+//! without tails, 4.3.5). The 112 + 16 data bits are one 128-bit word; its first 6
+//! bits are the word type. Word types 1-4 carry the ephemeris, clock and SISA (each
+//! tagged with IODnav), 5 the NeQuick coefficients, BGDs, health and GST, 6 GST-UTC,
+//! 10 GST-GPS (Tables 40-49). Field layouts are tables below, as in the LNAV decoder.
+
+use super::{
+    resolve_gst_week, sisa_index_to_m, GalEphemeris, GalHealth, GalNavSource, GstOffset, GstTime, NequickCoeffs,
+    SignalHealth, GAL_WEEK_S, GST_GPS_WEEK_OFFSET, MAX_GAL_PRN,
+};
+use crate::gnss::constants::GPS_PI;
+
+/// 32-bit words of one page as u-blox RXM-SFRBX delivers it: even half in words 0-3,
+/// odd half in words 4-7, each MSB first.
+pub const PAGE_WORDS: usize = 8;
+/// Bit offset of the odd half.
+const ODD: usize = 128;
+/// CRC-24Q generator x^24 + x^23 + x^18 + x^17 + x^14 + x^11 + x^10 + x^7 + x^6 + x^5
+/// + x^4 + x^3 + x + 1 (OS SIS ICD 4.3.5 refers to it; RTCM 10403 / SBAS use the same).
+const CRC24Q_POLY: u32 = 0x86_4CFB;
+/// Word type of a dummy page (OS SIS ICD 4.3.5, Table 49).
+const DUMMY_WORD: u8 = 63;
+
+/// CRC-24Q over the first `n_bits` bits (MSB first) of `bits`.
+pub fn crc24q(bits: &Bits<'_>, n_bits: usize) -> u32 {
+    (0..n_bits).fold(0u32, |crc, i| {
+        let top = ((crc >> 23) & 1) ^ bits.get(i, 1);
+        let crc = (crc << 1) & 0xFF_FFFF;
+        if top != 0 {
+            crc ^ CRC24Q_POLY
+        } else {
+            crc
+        }
+    })
+}
+
+/// CRC-24Q of a byte string (for known vectors).
+pub fn crc24q_bytes(bytes: &[u8]) -> u32 {
+    let words: Vec<u32> = bytes
+        .chunks(4)
+        .map(|c| {
+            c.iter()
+                .enumerate()
+                .fold(0u32, |w, (k, b)| w | u32::from(*b) << (24 - 8 * k))
+        })
+        .collect();
+    crc24q(&Bits(&words), 8 * bytes.len())
+}
+
+/// A bit string of MSB-first 32-bit words.
+pub struct Bits<'a>(pub &'a [u32]);
+
+impl Bits<'_> {
+    /// `len` (<= 32) bits from bit `pos`, unsigned; 0 past the end.
+    pub fn get(&self, pos: usize, len: usize) -> u32 {
+        (pos..pos + len).fold(0u32, |v, i| {
+            let bit = self.0.get(i / 32).map_or(0, |w| w >> (31 - i % 32) & 1);
+            (v << 1) | bit
+        })
+    }
+
+    /// The same, two's complement signed.
+    pub fn get_signed(&self, pos: usize, len: usize) -> i64 {
+        let v = i64::from(self.get(pos, len));
+        if len > 0 && v >> (len - 1) & 1 != 0 {
+            v - (1i64 << len)
+        } else {
+            v
+        }
+    }
+}
+
+/// Why a page was not used, by reason (the decoder's counts).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum PageIssue {
+    #[error("page has {0} of 8 words")]
+    Short(usize),
+    #[error("even/odd flags {0}/{1}, want 0/1")]
+    EvenOdd(u8, u8),
+    #[error("CRC-24Q {computed:06x} != broadcast {broadcast:06x}")]
+    Crc { computed: u32, broadcast: u32 },
+    #[error("SVID {0} outside 1-36")]
+    Prn(u8),
+}
+
+/// Counts of pages by outcome.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct InavCounts {
+    pub pages: u64,
+    pub short: u64,
+    pub even_odd_errors: u64,
+    pub crc_failures: u64,
+    pub bad_prn: u64,
+    /// Alert pages (page type 1): no navigation data.
+    pub alert_pages: u64,
+    /// Dummy pages (word type 63).
+    pub dummy_pages: u64,
+    /// Word types 0 (spare), 7-9 (almanac) and others not used here.
+    pub unused_words: u64,
+    pub ephemerides: u64,
+}
+
+/// What a completed page gives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InavOutput {
+    Ephemeris(GalEphemeris),
+    /// Word 5: NeQuick-G coefficients.
+    Iono(NequickCoeffs),
+    /// Word 6: GST - UTC polynomial (with the leap seconds of the same word).
+    Utc(GstOffset, i32),
+    /// Word 10: GST - GPS.
+    Ggto(GstOffset),
+}
+
+/// The 128-bit data words heard per satellite, by word type 0-10.
+#[derive(Debug, Clone, Copy, Default)]
+struct SatWords {
+    words: [Option<[u32; 4]>; 11],
+    /// IODnav of the last set emitted, so one set is given once.
+    emitted: Option<(u16, u32)>,
+}
+
+/// Streaming I/NAV decoder: pages in, ephemerides out, per satellite.
+#[derive(Debug, Clone)]
+pub struct InavDecoder {
+    sats: Vec<SatWords>,
+    counts: InavCounts,
+}
+
+impl Default for InavDecoder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Check one page and extract its 128-bit data word, or None for an alert page.
+fn page_word(page: &[u32]) -> Result<Option<[u32; 4]>, PageIssue> {
+    if page.len() < PAGE_WORDS {
+        return Err(PageIssue::Short(page.len()));
+    }
+    let b = Bits(page);
+    let (even, odd) = (b.get(0, 1) as u8, b.get(ODD, 1) as u8);
+    if (even, odd) != (0, 1) {
+        return Err(PageIssue::EvenOdd(even, odd));
+    }
+    // 114 bits of the even half, 82 of the odd one, then the CRC
+    let crc_bits: Vec<u32> = {
+        let mut v = [0u32; 7];
+        for i in 0..196 {
+            let src = if i < 114 { i } else { ODD + i - 114 };
+            v[i / 32] |= b.get(src, 1) << (31 - i % 32);
+        }
+        v.to_vec()
+    };
+    let computed = crc24q(&Bits(&crc_bits), 196);
+    let broadcast = b.get(ODD + 82, 24);
+    if computed != broadcast {
+        return Err(PageIssue::Crc { computed, broadcast });
+    }
+    if b.get(1, 1) == 1 || b.get(ODD + 1, 1) == 1 {
+        return Ok(None);
+    }
+    let mut word = [0u32; 4];
+    for i in 0..128 {
+        let src = if i < 112 { 2 + i } else { ODD + 2 + i - 112 };
+        word[i / 32] |= b.get(src, 1) << (31 - i % 32);
+    }
+    Ok(Some(word))
+}
+
+/// One field of a word: (start bit, length, signed, scale).
+type Field = (usize, usize, bool, f64);
+
+fn value(w: &Bits<'_>, (pos, len, signed, scale): Field) -> f64 {
+    let raw = if signed {
+        w.get_signed(pos, len) as f64
+    } else {
+        f64::from(w.get(pos, len))
+    };
+    raw * scale
+}
+
+const fn p2(n: i32) -> f64 {
+    if n >= 0 {
+        (1u64 << n) as f64
+    } else {
+        1.0 / (1u64 << -n) as f64
+    }
+}
+
+/// Semicircles -> radians (the ICD's pi, OS SIS ICD 5.1.1).
+const SC: f64 = GPS_PI;
+
+// Word type 1 (Table 40): IODnav 6+10, toe, M0, e, sqrt(A).
+const W1_TOE: Field = (16, 14, false, 60.0);
+const W1_M0: Field = (30, 32, true, p2(-31) * SC);
+const W1_E: Field = (62, 32, false, p2(-33));
+const W1_SQRT_A: Field = (94, 32, false, p2(-19));
+// Word type 2 (Table 41): Omega0, i0, omega, IDOT.
+const W2_OMEGA0: Field = (16, 32, true, p2(-31) * SC);
+const W2_I0: Field = (48, 32, true, p2(-31) * SC);
+const W2_OMEGA: Field = (80, 32, true, p2(-31) * SC);
+const W2_IDOT: Field = (112, 14, true, p2(-43) * SC);
+// Word type 3 (Table 42): OMEGADOT, Delta n, Cuc, Cus, Crc, Crs, SISA(E1,E5b).
+const W3_OMEGA_DOT: Field = (16, 24, true, p2(-43) * SC);
+const W3_DELTA_N: Field = (40, 16, true, p2(-43) * SC);
+const W3_CUC: Field = (56, 16, true, p2(-29));
+const W3_CUS: Field = (72, 16, true, p2(-29));
+const W3_CRC: Field = (88, 16, true, p2(-5));
+const W3_CRS: Field = (104, 16, true, p2(-5));
+const W3_SISA: (usize, usize) = (120, 8);
+// Word type 4 (Table 43): SVID, Cic, Cis, toc, af0, af1, af2.
+const W4_SVID: (usize, usize) = (16, 6);
+const W4_CIC: Field = (22, 16, true, p2(-29));
+const W4_CIS: Field = (38, 16, true, p2(-29));
+const W4_TOC: Field = (54, 14, false, 60.0);
+const W4_AF0: Field = (68, 31, true, p2(-34));
+const W4_AF1: Field = (99, 21, true, p2(-46));
+const W4_AF2: Field = (120, 6, true, p2(-59));
+// Word type 5 (Table 44): ai0-2, region flags, BGDs, HS/DVS, WN, TOW.
+const W5_AI: [Field; 3] = [(6, 11, false, p2(-2)), (17, 11, true, p2(-8)), (28, 14, true, p2(-15))];
+const W5_BGD_E1E5A: Field = (47, 10, true, p2(-32));
+const W5_BGD_E1E5B: Field = (57, 10, true, p2(-32));
+const W5_E5B_HS: (usize, usize) = (67, 2);
+const W5_E1B_HS: (usize, usize) = (69, 2);
+const W5_E5B_DVS: (usize, usize) = (71, 1);
+const W5_E1B_DVS: (usize, usize) = (72, 1);
+const W5_WN: (usize, usize) = (73, 12);
+const W5_TOW: (usize, usize) = (85, 20);
+// Word type 6 (Table 45): A0, A1, dtLS, tot, WNot.
+const W6_A0: Field = (6, 32, true, p2(-30));
+const W6_A1: Field = (38, 24, true, p2(-50));
+const W6_DT_LS: (usize, usize) = (62, 8);
+const W6_TOT: Field = (70, 8, false, 3600.0);
+const W6_WNOT: (usize, usize) = (78, 8);
+// Word type 10 (Table 48): after the almanac part (86 bits), A0G, A1G, t0G, WN0G.
+const W10_A0G: Field = (86, 16, true, p2(-35));
+const W10_A1G: Field = (102, 12, true, p2(-51));
+const W10_T0G: Field = (114, 8, false, 3600.0);
+const W10_WN0G: (usize, usize) = (122, 6);
+
+impl InavDecoder {
+    pub fn new() -> Self {
+        InavDecoder {
+            sats: vec![SatWords::default(); MAX_GAL_PRN as usize + 1],
+            counts: InavCounts::default(),
+        }
+    }
+
+    pub fn counts(&self) -> &InavCounts {
+        &self.counts
+    }
+
+    /// One page of satellite `prn`. `gps_week` (the receiver's full GPS week, when known)
+    /// resolves the 12-bit GST week. Err: the page is rejected (counted by reason).
+    pub fn push(&mut self, prn: u8, page: &[u32], gps_week: Option<u32>) -> Result<Option<InavOutput>, PageIssue> {
+        self.counts.pages += 1;
+        let result = self.push_checked(prn, page, gps_week);
+        match result {
+            Err(PageIssue::Short(_)) => self.counts.short += 1,
+            Err(PageIssue::EvenOdd(..)) => self.counts.even_odd_errors += 1,
+            Err(PageIssue::Crc { .. }) => self.counts.crc_failures += 1,
+            Err(PageIssue::Prn(_)) => self.counts.bad_prn += 1,
+            Ok(Some(InavOutput::Ephemeris(_))) => self.counts.ephemerides += 1,
+            Ok(_) => {}
+        }
+        result
+    }
+
+    fn push_checked(&mut self, prn: u8, page: &[u32], gps_week: Option<u32>) -> Result<Option<InavOutput>, PageIssue> {
+        if !(1..=MAX_GAL_PRN).contains(&prn) {
+            return Err(PageIssue::Prn(prn));
+        }
+        let Some(word) = page_word(page)? else {
+            self.counts.alert_pages += 1;
+            return Ok(None);
+        };
+        let w = Bits(&word);
+        let word_type = w.get(0, 6) as u8;
+        let sat = &mut self.sats[prn as usize];
+        match word_type {
+            1..=6 | 10 => sat.words[word_type as usize] = Some(word),
+            DUMMY_WORD => {
+                self.counts.dummy_pages += 1;
+                return Ok(None);
+            }
+            _ => {
+                self.counts.unused_words += 1;
+                return Ok(None);
+            }
+        }
+        Ok(match word_type {
+            1..=4 => ephemeris(sat, prn, gps_week).map(InavOutput::Ephemeris),
+            5 => ephemeris(sat, prn, gps_week)
+                .map(InavOutput::Ephemeris)
+                .or(Some(InavOutput::Iono(nequick(&word)))),
+            6 => utc(&w, sat, gps_week),
+            10 => ggto(&w, sat, gps_week),
+            _ => None,
+        })
+    }
+}
+
+/// The GST week and TOW of the last word 5, as a full GPS week and TOW.
+fn word5_time(sat: &SatWords, gps_week: Option<u32>) -> Option<(u32, f64)> {
+    let w5 = sat.words[5]?;
+    let w = Bits(&w5);
+    let wn = w.get(W5_WN.0, W5_WN.1);
+    let gst_week = gps_week.map_or(wn, |g| resolve_gst_week(wn, g));
+    let gps = GstTime {
+        week: gst_week,
+        tow_s: f64::from(w.get(W5_TOW.0, W5_TOW.1)),
+    }
+    .to_gps();
+    Some((gps.week, gps.tow_s))
+}
+
+/// A set once words 1-4 share an IODnav and a word 5 is there, and not given before.
+fn ephemeris(sat: &mut SatWords, prn: u8, gps_week: Option<u32>) -> Option<GalEphemeris> {
+    let words: Vec<[u32; 4]> = (1..=4).map(|k| sat.words[k]).collect::<Option<_>>()?;
+    let iod = |w: &[u32; 4]| Bits(w).get(6, 10) as u16;
+    let iod_nav = iod(&words[0]);
+    if words.iter().any(|w| iod(w) != iod_nav) {
+        return None;
+    }
+    let (week_now, tow_now) = word5_time(sat, gps_week)?;
+    let (w1, w2, w3, w4) = (Bits(&words[0]), Bits(&words[1]), Bits(&words[2]), Bits(&words[3]));
+    let w5_words = sat.words[5]?;
+    let w5 = Bits(&w5_words);
+    if w4.get(W4_SVID.0, W4_SVID.1) as u8 != prn {
+        return None;
+    }
+    let toe_s = value(&w1, W1_TOE);
+    // toe is in the week of the broadcast within half a week (ICD 5.1.2 hand-over)
+    let week = match toe_s - tow_now {
+        d if d > GAL_WEEK_S / 2.0 => week_now - 1,
+        d if d < -GAL_WEEK_S / 2.0 => week_now + 1,
+        _ => week_now,
+    };
+    if sat.emitted == Some((iod_nav, week)) {
+        return None;
+    }
+    let mut toc_s = value(&w4, W4_TOC);
+    if toc_s - toe_s > GAL_WEEK_S / 2.0 {
+        toc_s -= GAL_WEEK_S;
+    } else if toc_s - toe_s < -GAL_WEEK_S / 2.0 {
+        toc_s += GAL_WEEK_S;
+    }
+    let hs = |f: (usize, usize)| w5.get(f.0, f.1) as u8;
+    let health = GalHealth {
+        e1b: SignalHealth {
+            hs: hs(W5_E1B_HS),
+            dvs: hs(W5_E1B_DVS) != 0,
+        },
+        e5a: SignalHealth::default(),
+        e5b: SignalHealth {
+            hs: hs(W5_E5B_HS),
+            dvs: hs(W5_E5B_DVS) != 0,
+        },
+    };
+    sat.emitted = Some((iod_nav, week));
+    Some(GalEphemeris {
+        prn,
+        source: GalNavSource::Inav,
+        week,
+        toe_s,
+        toc_s,
+        af0_s: value(&w4, W4_AF0),
+        af1_s_per_s: value(&w4, W4_AF1),
+        af2_s_per_s2: value(&w4, W4_AF2),
+        bgd_e1e5a_s: value(&w5, W5_BGD_E1E5A),
+        bgd_e1e5b_s: value(&w5, W5_BGD_E1E5B),
+        iod_nav,
+        sisa_m: sisa_index_to_m(w3.get(W3_SISA.0, W3_SISA.1) as u8).unwrap_or(f64::INFINITY),
+        health,
+        sqrt_a_sqrtm: value(&w1, W1_SQRT_A),
+        e: value(&w1, W1_E),
+        m0_rad: value(&w1, W1_M0),
+        delta_n_radps: value(&w3, W3_DELTA_N),
+        omega0_rad: value(&w2, W2_OMEGA0),
+        i0_rad: value(&w2, W2_I0),
+        omega_rad: value(&w2, W2_OMEGA),
+        omega_dot_radps: value(&w3, W3_OMEGA_DOT),
+        idot_radps: value(&w2, W2_IDOT),
+        cuc_rad: value(&w3, W3_CUC),
+        cus_rad: value(&w3, W3_CUS),
+        crc_m: value(&w3, W3_CRC),
+        crs_m: value(&w3, W3_CRS),
+        cic_rad: value(&w4, W4_CIC),
+        cis_rad: value(&w4, W4_CIS),
+    })
+}
+
+/// The NeQuick-G coefficients of word 5.
+pub fn nequick(word5: &[u32; 4]) -> NequickCoeffs {
+    let w = Bits(word5);
+    NequickCoeffs {
+        ai: W5_AI.map(|f| value(&w, f)),
+    }
+}
+
+/// Word 6: GST - UTC, its 8-bit WNot resolved against the current week.
+fn utc(w: &Bits<'_>, sat: &SatWords, gps_week: Option<u32>) -> Option<InavOutput> {
+    let (week_now, _) = word5_time(sat, gps_week)?;
+    let week = nearest_week(week_now, w.get(W6_WNOT.0, W6_WNOT.1), 256);
+    let offset = GstOffset {
+        a0_s: value(w, W6_A0),
+        a1_s_per_s: value(w, W6_A1),
+        t_ref_s: value(w, W6_TOT),
+        week,
+    };
+    Some(InavOutput::Utc(offset, w.get_signed(W6_DT_LS.0, W6_DT_LS.1) as i32))
+}
+
+/// Word 10: GST - GPS, its 6-bit WN0G resolved against the current week.
+fn ggto(w: &Bits<'_>, sat: &SatWords, gps_week: Option<u32>) -> Option<InavOutput> {
+    let (week_now, _) = word5_time(sat, gps_week)?;
+    Some(InavOutput::Ggto(GstOffset {
+        a0_s: value(w, W10_A0G),
+        a1_s_per_s: value(w, W10_A1G),
+        t_ref_s: value(w, W10_T0G),
+        week: nearest_week(week_now, w.get(W10_WN0G.0, W10_WN0G.1), 64),
+    }))
+}
+
+/// The full GPS week nearest `week_now` whose GST week is `wn` modulo `modulus`.
+fn nearest_week(week_now: u32, wn: u32, modulus: u32) -> u32 {
+    let gst_now = week_now.saturating_sub(GST_GPS_WEEK_OFFSET);
+    let base = gst_now - gst_now % modulus + wn;
+    let best = [base.saturating_sub(modulus), base, base + modulus]
+        .into_iter()
+        .min_by_key(|c| (i64::from(*c) - i64::from(gst_now)).abs())
+        .expect("three candidates");
+    best + GST_GPS_WEEK_OFFSET
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crc24q_known_vector() {
+        // CRC-24Q (= CRC-24/LTE-A) check value of "123456789".
+        assert_eq!(crc24q_bytes(b"123456789"), 0xCD_E703);
+        assert_eq!(crc24q_bytes(&[]), 0);
+    }
+
+    /// A valid nominal page carrying `word` (128 bits): flags, data split 112/16, CRC.
+    pub(crate) fn page_for(word: [u32; 4]) -> [u32; 8] {
+        let wb = Bits(&word);
+        let mut page = [0u32; 8];
+        let mut set = |page: &mut [u32; 8], pos: usize, bit: u32| page[pos / 32] |= bit << (31 - pos % 32);
+        set(&mut page, ODD, 1);
+        for i in 0..128 {
+            let dst = if i < 112 { 2 + i } else { ODD + 2 + i - 112 };
+            set(&mut page, dst, wb.get(i, 1));
+        }
+        let mut crc_bits = [0u32; 7];
+        for i in 0..196 {
+            let src = if i < 114 { i } else { ODD + i - 114 };
+            crc_bits[i / 32] |= Bits(&page).get(src, 1) << (31 - i % 32);
+        }
+        let crc = crc24q(&Bits(&crc_bits), 196);
+        for k in 0..24 {
+            set(&mut page, ODD + 82 + k, crc >> (23 - k) & 1);
+        }
+        page
+    }
+
+    #[test]
+    fn page_checks_and_counts() {
+        // word type 63 (dummy) in a valid page
+        let dummy = page_for([63 << 26, 0, 0, 0]);
+        let mut d = InavDecoder::new();
+        assert_eq!(d.push(11, &dummy, Some(2363)), Ok(None));
+        assert_eq!(d.counts().dummy_pages, 1);
+        // one flipped data bit: CRC failure, counted
+        let mut bad = dummy;
+        bad[1] ^= 1 << 7;
+        assert!(matches!(d.push(11, &bad, Some(2363)), Err(PageIssue::Crc { .. })));
+        // odd half first: even/odd error
+        let mut swapped = dummy;
+        swapped[0] |= 1 << 31;
+        assert_eq!(d.push(11, &swapped, Some(2363)), Err(PageIssue::EvenOdd(1, 1)));
+        assert_eq!(d.push(11, &dummy[..7], None), Err(PageIssue::Short(7)));
+        assert_eq!(d.push(0, &dummy, None), Err(PageIssue::Prn(0)));
+        let c = d.counts();
+        assert_eq!(
+            (
+                c.pages,
+                c.crc_failures,
+                c.even_odd_errors,
+                c.short,
+                c.bad_prn,
+                c.dummy_pages
+            ),
+            (5, 1, 1, 1, 1, 1)
+        );
+    }
+
+    #[test]
+    fn week_resolution() {
+        // GPS week 2363 = GST week 1339; WNot 1339 % 256 = 59
+        assert_eq!(nearest_week(2363, 59, 256), 2363);
+        assert_eq!(nearest_week(2363, 58, 256), 2362);
+        assert_eq!(nearest_week(2363, 1339 % 64, 64), 2363);
+    }
+}

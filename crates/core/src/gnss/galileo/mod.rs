@@ -1,0 +1,515 @@
+//! Galileo broadcast navigation data (Galileo OS SIS ICD, issue 2.0, 2021): the
+//! ephemeris + clock set of I/NAV and F/NAV, its satellite position, velocity and
+//! clock, SISA, health, Galileo System Time, and the per-PRN store.
+//!
+//! The orbit model is GPS's (OS SIS ICD Table 58 is IS-GPS-200 Table 20-IV) with
+//! Galileo's own mu, so it reuses [`GpsEphemeris::orbit_mu`]; only the constants,
+//! the clock reference and the time scale differ.
+
+pub mod inav;
+
+use nalgebra::Vector3;
+
+use super::constants::{C_MPS, OMEGA_E_RADPS, WEEK_S};
+use super::ephemeris::{EphemerisIssue, GpsEphemeris, OutOfRange, SatState};
+use super::time::{wrap_week, GpsTime};
+
+/// Galileo Earth gravitational constant mu, m^3/s^2 (OS SIS ICD 5.1.1, Table 58).
+pub const GAL_MU_M3PS2: f64 = 3.986_004_418e14;
+/// Galileo Earth rotation rate, rad/s (OS SIS ICD 5.1.1, Table 58): the WGS-84 value.
+pub const GAL_OMEGA_E_RADPS: f64 = OMEGA_E_RADPS;
+/// Relativistic clock constant F = -2 sqrt(mu) / c^2, s/m^0.5 (OS SIS ICD 5.1.4).
+pub const GAL_F_REL_S_PER_SQRT_M: f64 = -4.442_807_309e-10;
+/// GST week 0 starts 1999-08-22 00:00 GST = GPS week 1024 (OS SIS ICD 5.1.2): GST and
+/// GPS time count the same seconds, the week numbers differ by this.
+pub const GST_GPS_WEEK_OFFSET: u32 = 1024;
+/// The I/NAV and F/NAV week number is 12 bits (OS SIS ICD 5.1.2, Table 71).
+pub const GST_WEEK_MODULUS: u32 = 4096;
+/// Highest Galileo PRN (SVID 1-36, OS SIS ICD 5.1.9.2).
+pub const MAX_GAL_PRN: u8 = 36;
+/// How long after its toe a set is used: 4 h (RTKLIB's MAXDTOE_GAL; the ICD states no
+/// fit interval, sets are refreshed every 10 min in view of an uplink station).
+pub const GAL_VALIDITY_AFTER_TOE_S: f64 = 14_400.0;
+/// How long before its toe a set is used: 10 min. A set is transmitted from about its toe
+/// on (ESBC 2020-06-25: 12 min after), and extrapolated backwards the fit degrades fast
+/// (E01 on that day: 82 m 3.8 h before toe, 0.7 m 10 min before), so a set from the
+/// future is never the right one.
+pub const GAL_VALIDITY_BEFORE_TOE_S: f64 = 600.0;
+
+/// A Galileo System Time instant: GST week (0 = 1999-08-22) and time of week.
+#[derive(Debug, Clone, Copy, PartialEq, PartialOrd, Default)]
+pub struct GstTime {
+    pub week: u32,
+    pub tow_s: f64,
+}
+
+impl GstTime {
+    /// The same instant in GPS time (the two scales share their seconds; the
+    /// GGTO of a few ns is broadcast separately, [`GstGpsOffset`]).
+    pub fn to_gps(&self) -> GpsTime {
+        GpsTime::new(self.week + GST_GPS_WEEK_OFFSET, self.tow_s)
+    }
+
+    /// The GST of a GPS time, `None` before GST week 0.
+    pub fn from_gps(t: &GpsTime) -> Option<GstTime> {
+        Some(GstTime {
+            week: t.week.checked_sub(GST_GPS_WEEK_OFFSET)?,
+            tow_s: t.tow_s,
+        })
+    }
+}
+
+/// The full GST week of a 12-bit broadcast week number nearest to a full GPS week
+/// (the receiver's): the rollover every 4096 weeks resolved as LNAV's is.
+pub fn resolve_gst_week(wn_mod4096: u32, reference_gps_week: u32) -> u32 {
+    let reference = reference_gps_week.saturating_sub(GST_GPS_WEEK_OFFSET);
+    let wn = wn_mod4096 % GST_WEEK_MODULUS;
+    let base = reference - reference % GST_WEEK_MODULUS;
+    [
+        base.saturating_sub(GST_WEEK_MODULUS) + wn,
+        base + wn,
+        base + GST_WEEK_MODULUS + wn,
+    ]
+    .into_iter()
+    .min_by_key(|c| (i64::from(*c) - i64::from(reference)).abs())
+    .expect("three candidates")
+}
+
+/// SISA in metres of a broadcast SISA index (OS SIS ICD 5.1.12, Table 89): 1 cm steps to
+/// 0.49 m, 2 cm to 0.98 m, 4 cm to 1.96 m, 16 cm to 6 m; 255 is "no accuracy prediction
+/// available" (NAPA, infinite); 126-254 are spare (`None`).
+pub fn sisa_index_to_m(index: u8) -> Option<f64> {
+    let n = f64::from(index);
+    match index {
+        0..=49 => Some(n * 0.01),
+        50..=74 => Some(0.5 + (n - 50.0) * 0.02),
+        75..=99 => Some(1.0 + (n - 75.0) * 0.04),
+        100..=125 => Some(2.0 + (n - 100.0) * 0.16),
+        255 => Some(f64::INFINITY),
+        _ => None,
+    }
+}
+
+/// Which message a set came from; it fixes the clock's frequency pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GalNavSource {
+    /// E1-B / E5b-I pages; clock for the E1/E5b iono-free combination.
+    #[default]
+    Inav,
+    /// E5a-I pages; clock for the E1/E5a iono-free combination.
+    Fnav,
+}
+
+/// Signal health status (2 bits) and data validity status (1 bit) of one signal
+/// (OS SIS ICD 5.1.9.3, Tables 74-75): HS 0 = OK, DVS 0 = navigation data valid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SignalHealth {
+    pub hs: u8,
+    pub dvs: bool,
+}
+
+impl SignalHealth {
+    pub fn ok(&self) -> bool {
+        self.hs == 0 && !self.dvs
+    }
+}
+
+/// Health of the three signals, as RINEX 3 packs it in its "SV health" field:
+/// bit 0 E1-B DVS, 1-2 E1-B HS, 3 E5a DVS, 4-5 E5a HS, 6 E5b DVS, 7-8 E5b HS.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct GalHealth {
+    pub e1b: SignalHealth,
+    pub e5a: SignalHealth,
+    pub e5b: SignalHealth,
+}
+
+impl GalHealth {
+    pub fn from_rinex_bits(bits: u16) -> GalHealth {
+        let sig = |shift: u16| SignalHealth {
+            dvs: bits >> shift & 1 != 0,
+            hs: (bits >> (shift + 1) & 3) as u8,
+        };
+        GalHealth {
+            e1b: sig(0),
+            e5a: sig(3),
+            e5b: sig(6),
+        }
+    }
+
+    pub fn to_rinex_bits(&self) -> u16 {
+        let sig = |s: SignalHealth, shift: u16| (u16::from(s.dvs) | u16::from(s.hs) << 1) << shift;
+        sig(self.e1b, 0) | sig(self.e5a, 3) | sig(self.e5b, 6)
+    }
+}
+
+/// One Galileo ephemeris + clock set in SI units (angles in radians).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GalEphemeris {
+    /// SVID 1-36.
+    pub prn: u8,
+    pub source: GalNavSource,
+    /// Full GPS week of toe (RINEX's "GAL week", = GST week + 1024).
+    pub week: u32,
+    /// Seconds of `week`; toc counts from the same week start (may leave [0, 604800)).
+    pub toe_s: f64,
+    pub toc_s: f64,
+    pub af0_s: f64,
+    pub af1_s_per_s: f64,
+    pub af2_s_per_s2: f64,
+    /// Broadcast group delays E1-E5a and E1-E5b, s (OS SIS ICD 5.1.5).
+    pub bgd_e1e5a_s: f64,
+    pub bgd_e1e5b_s: f64,
+    pub iod_nav: u16,
+    /// Signal-in-space accuracy, m (infinite: NAPA).
+    pub sisa_m: f64,
+    pub health: GalHealth,
+    pub sqrt_a_sqrtm: f64,
+    pub e: f64,
+    pub m0_rad: f64,
+    pub delta_n_radps: f64,
+    pub omega0_rad: f64,
+    pub i0_rad: f64,
+    pub omega_rad: f64,
+    pub omega_dot_radps: f64,
+    pub idot_radps: f64,
+    pub cuc_rad: f64,
+    pub cus_rad: f64,
+    pub crc_m: f64,
+    pub crs_m: f64,
+    pub cic_rad: f64,
+    pub cis_rad: f64,
+}
+
+/// (field, value, min, max) of the values range-checked, from the I/NAV field sizes
+/// (OS SIS ICD Tables 60-63: a signed field of b bits with scale 2^s spans +-2^(b-1+s)).
+fn ranges(e: &GalEphemeris) -> [(&'static str, f64, f64, f64); 11] {
+    use super::constants::GPS_PI;
+    let sym = |m: f64| -m;
+    [
+        ("toe", e.toe_s, 0.0, 604_740.0), // 14 bits x 60 s
+        ("toc", e.toc_s, -WEEK_S, 2.0 * WEEK_S),
+        ("af0", e.af0_s, sym(2f64.powi(-4)), 2f64.powi(-4)), // 31 bits x 2^-34 s
+        ("af1", e.af1_s_per_s, sym(2f64.powi(-26)), 2f64.powi(-26)), // 21 bits x 2^-46
+        ("af2", e.af2_s_per_s2, sym(2f64.powi(-54)), 2f64.powi(-54)), // 6 bits x 2^-59
+        ("sqrt(A)", e.sqrt_a_sqrtm, 2530.0, 8192.0),         // 32 bits x 2^-19
+        ("e", e.e, 0.0, 0.5),                                // 32 bits x 2^-33
+        ("M0", e.m0_rad, -GPS_PI, GPS_PI),
+        ("Omega0", e.omega0_rad, -GPS_PI, GPS_PI),
+        ("omega", e.omega_rad, -GPS_PI, GPS_PI),
+        ("i0", e.i0_rad, -GPS_PI, GPS_PI),
+    ]
+}
+
+impl GalEphemeris {
+    /// Every checked value finite and inside what I/NAV / F/NAV can broadcast (1e-9
+    /// relative slack for decimal text); SISA may be infinite (NAPA), not NaN.
+    pub fn check_ranges(&self) -> Result<(), OutOfRange> {
+        for (field, value, min, max) in ranges(self) {
+            let slack = 1e-9 * min.abs().max(max.abs());
+            if !(value >= min - slack && value <= max + slack) {
+                return Err(OutOfRange { field, value, min, max });
+            }
+        }
+        let finite = [
+            self.delta_n_radps,
+            self.omega_dot_radps,
+            self.idot_radps,
+            self.cuc_rad,
+            self.cus_rad,
+            self.crc_m,
+            self.crs_m,
+            self.cic_rad,
+            self.cis_rad,
+            self.bgd_e1e5a_s,
+            self.bgd_e1e5b_s,
+        ];
+        if let Some(bad) = finite.into_iter().find(|v| !v.is_finite()) {
+            return Err(OutOfRange {
+                field: "harmonic, rate or BGD term",
+                value: bad,
+                min: f64::MIN,
+                max: f64::MAX,
+            });
+        }
+        if self.sisa_m.is_nan() || self.sisa_m < 0.0 {
+            return Err(OutOfRange {
+                field: "SISA",
+                value: self.sisa_m,
+                min: 0.0,
+                max: f64::INFINITY,
+            });
+        }
+        Ok(())
+    }
+
+    pub fn toe(&self) -> GpsTime {
+        GpsTime::new(self.week, self.toe_s)
+    }
+
+    pub fn toc(&self) -> GpsTime {
+        GpsTime::new(self.week, self.toc_s)
+    }
+
+    /// The toe in Galileo System Time.
+    pub fn toe_gst(&self) -> Option<GstTime> {
+        GstTime::from_gps(&self.toe())
+    }
+
+    /// The health of the signal this set's data came on (E1-B for I/NAV, E5a for F/NAV).
+    pub fn signal_health(&self) -> SignalHealth {
+        match self.source {
+            GalNavSource::Inav => self.health.e1b,
+            GalNavSource::Fnav => self.health.e5a,
+        }
+    }
+
+    /// Usable at `t`: the signal healthy with valid data and `t` inside the window
+    /// [toe - 10 min, toe + 4 h].
+    pub fn check_at(&self, t: &GpsTime) -> Result<(), EphemerisIssue> {
+        let dt = wrap_week(t.diff_s(&self.toe()));
+        if !(-GAL_VALIDITY_BEFORE_TOE_S..=GAL_VALIDITY_AFTER_TOE_S).contains(&dt) {
+            return Err(EphemerisIssue::OutsideFit);
+        }
+        if !self.signal_health().ok() {
+            return Err(EphemerisIssue::Unhealthy);
+        }
+        Ok(())
+    }
+
+    /// The group delay an E1 single-frequency user removes: the clock refers to the
+    /// iono-free combination of the source's pair (OS SIS ICD 5.1.5), E1/E5b for I/NAV
+    /// and E1/E5a for F/NAV, so dt(E1) = dt - BGD(E1, that pair).
+    pub fn bgd_e1_s(&self) -> f64 {
+        match self.source {
+            GalNavSource::Inav => self.bgd_e1e5b_s,
+            GalNavSource::Fnav => self.bgd_e1e5a_s,
+        }
+    }
+
+    /// The Keplerian elements in the shape the shared orbit code evaluates.
+    fn kepler(&self) -> GpsEphemeris {
+        GpsEphemeris {
+            prn: self.prn,
+            week: self.week,
+            toe_s: self.toe_s,
+            sqrt_a_sqrtm: self.sqrt_a_sqrtm,
+            e: self.e,
+            m0_rad: self.m0_rad,
+            delta_n_radps: self.delta_n_radps,
+            omega0_rad: self.omega0_rad,
+            i0_rad: self.i0_rad,
+            omega_rad: self.omega_rad,
+            omega_dot_radps: self.omega_dot_radps,
+            idot_radps: self.idot_radps,
+            cuc_rad: self.cuc_rad,
+            cus_rad: self.cus_rad,
+            crc_m: self.crc_m,
+            crs_m: self.crs_m,
+            cic_rad: self.cic_rad,
+            cis_rad: self.cis_rad,
+            ..GpsEphemeris::default()
+        }
+    }
+
+    /// ECEF position at GPS time `t` (OS SIS ICD Table 58, Galileo mu).
+    pub fn position_ecef_m(&self, t: &GpsTime) -> Vector3<f64> {
+        self.kepler().orbit_mu(t, GAL_MU_M3PS2).pos_ecef_m
+    }
+
+    /// The af0/af1/af2 polynomial alone, s (OS SIS ICD 5.1.4).
+    pub fn clock_poly_s(&self, t: &GpsTime) -> f64 {
+        let dt = wrap_week(t.diff_s(&self.toc()));
+        self.af0_s + self.af1_s_per_s * dt + self.af2_s_per_s2 * dt * dt
+    }
+
+    /// Clock offset for the source's iono-free pair at `t`, s: polynomial + relativistic
+    /// term F e sqrt(A) sin E (OS SIS ICD 5.1.4), no group delay.
+    pub fn clock_iono_free_s(&self, t: &GpsTime) -> f64 {
+        let o = self.kepler().orbit_mu(t, GAL_MU_M3PS2);
+        self.clock_poly_s(t) + self.relativistic_s(o.e_anom)
+    }
+
+    /// The E1 single-frequency user's clock at `t`, s ([`GalEphemeris::bgd_e1_s`] removed).
+    pub fn clock_e1_s(&self, t: &GpsTime) -> f64 {
+        self.clock_iono_free_s(t) - self.bgd_e1_s()
+    }
+
+    fn relativistic_s(&self, e_anom: f64) -> f64 {
+        GAL_F_REL_S_PER_SQRT_M * self.e * self.sqrt_a_sqrtm * e_anom.sin()
+    }
+
+    /// Position, velocity and E1 clock at the transmit time of a signal received at
+    /// `t_rx` with raw pseudorange `pr_m`, as [`GpsEphemeris::state_at_transmit`].
+    pub fn state_at_transmit(&self, t_rx: &GpsTime, pr_m: f64) -> SatState {
+        let t_sv = t_rx.add_s(-pr_m / C_MPS);
+        let t = t_sv.add_s(-self.clock_poly_s(&t_sv));
+        let o = self.kepler().orbit_mu(&t, GAL_MU_M3PS2);
+        let dt = wrap_week(t.diff_s(&self.toc()));
+        let rel_rate = GAL_F_REL_S_PER_SQRT_M * self.e * self.sqrt_a_sqrtm * o.e_anom.cos() * o.e_dot_radps;
+        SatState {
+            pos_ecef_m: o.pos_ecef_m,
+            vel_ecef_mps: o.vel_ecef_mps,
+            clock_s: self.clock_poly_s(&t) + self.relativistic_s(o.e_anom) - self.bgd_e1_s(),
+            clock_drift_s_per_s: self.af1_s_per_s + 2.0 * self.af2_s_per_s2 * dt + rel_rate,
+            ura_m: self.sisa_m,
+        }
+    }
+}
+
+/// Klobuchar's Galileo counterpart: the NeQuick-G effective ionisation level
+/// coefficients ai0 (sfu), ai1 (sfu/deg), ai2 (sfu/deg^2) (OS SIS ICD 5.1.6).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NequickCoeffs {
+    pub ai: [f64; 3],
+}
+
+/// A broadcast time offset polynomial a0 + a1 (t - t_ref): GST-UTC (OS SIS ICD 5.1.7,
+/// RINEX GAUT) or GST-GPS (GGTO, 5.1.8, RINEX GAGP/GPGA).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GstOffset {
+    pub a0_s: f64,
+    pub a1_s_per_s: f64,
+    pub t_ref_s: f64,
+    /// Full GPS week of the reference time.
+    pub week: u32,
+}
+
+/// GST - GPS time, s (a0G + a1G (t - t0G), OS SIS ICD 5.1.8).
+pub type GstGpsOffset = GstOffset;
+
+impl GstOffset {
+    pub fn at_s(&self, t: &GpsTime) -> f64 {
+        self.a0_s + self.a1_s_per_s * t.diff_s(&GpsTime::new(self.week, self.t_ref_s))
+    }
+}
+
+/// How many sets of one PRN are kept (a day of hourly I/NAV and F/NAV sets).
+const MAX_EPH_PER_PRN: usize = 64;
+
+/// Galileo ephemerides per PRN and the latest broadcast NeQuick coefficients and time
+/// offsets, beside the GPS [`super::ephemeris::NavStore`].
+#[derive(Debug, Clone, Default)]
+pub struct GalStore {
+    by_prn: Vec<Vec<GalEphemeris>>,
+    pub iono: Option<NequickCoeffs>,
+    /// GST - UTC and the leap seconds (I/NAV word 6).
+    pub gst_utc: Option<(GstOffset, i32)>,
+    /// GST - GPS (I/NAV word 10).
+    pub gst_gps: Option<GstOffset>,
+}
+
+impl GalStore {
+    pub fn new() -> Self {
+        GalStore {
+            by_prn: vec![Vec::new(); MAX_GAL_PRN as usize + 1],
+            ..GalStore::default()
+        }
+    }
+
+    /// Add a set; the same (source, IODnav, toe) replaces the old copy. False for a PRN
+    /// outside 1-36.
+    pub fn insert(&mut self, eph: GalEphemeris) -> bool {
+        if self.by_prn.is_empty() {
+            *self = GalStore::new();
+        }
+        let Some(list) = self.by_prn.get_mut(eph.prn as usize).filter(|_| eph.prn > 0) else {
+            return false;
+        };
+        let same = |e: &GalEphemeris| e.source == eph.source && e.iod_nav == eph.iod_nav && e.toe() == eph.toe();
+        if let Some(old) = list.iter_mut().find(|e| same(e)) {
+            *old = eph;
+            return true;
+        }
+        list.push(eph);
+        list.sort_by(|a, b| a.toe().total_s().total_cmp(&b.toe().total_s()));
+        if list.len() > MAX_EPH_PER_PRN {
+            list.remove(0);
+        }
+        true
+    }
+
+    pub fn len(&self) -> usize {
+        self.by_prn.iter().map(Vec::len).sum()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Every set held, by PRN then toe.
+    pub fn iter(&self) -> impl Iterator<Item = &GalEphemeris> {
+        self.by_prn.iter().flatten()
+    }
+
+    /// The usable set of `prn` from `source` at `t` whose toe is nearest (latest on a tie).
+    pub fn select(&self, prn: u8, source: GalNavSource, t: &GpsTime) -> Result<&GalEphemeris, EphemerisIssue> {
+        let list = self.by_prn.get(prn as usize).ok_or(EphemerisIssue::NoEphemeris)?;
+        let mut issue = EphemerisIssue::NoEphemeris;
+        let mut best: Option<(&GalEphemeris, f64)> = None;
+        for eph in list.iter().filter(|e| e.source == source) {
+            match eph.check_at(t) {
+                Ok(()) => {
+                    let dt = wrap_week(t.diff_s(&eph.toe())).abs();
+                    if best.is_none_or(|(_, b)| dt <= b) {
+                        best = Some((eph, dt));
+                    }
+                }
+                Err(EphemerisIssue::Unhealthy) => issue = EphemerisIssue::Unhealthy,
+                Err(e) if issue == EphemerisIssue::NoEphemeris => issue = e,
+                Err(_) => {}
+            }
+        }
+        best.map(|(e, _)| e).ok_or(issue)
+    }
+}
+
+/// Seconds in a week, for week hand-over arithmetic.
+pub(crate) const GAL_WEEK_S: f64 = WEEK_S;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sisa_table_ends_and_steps() {
+        assert_eq!(sisa_index_to_m(0), Some(0.0));
+        assert_eq!(sisa_index_to_m(49), Some(0.49));
+        assert_eq!(sisa_index_to_m(50), Some(0.5));
+        assert_eq!(sisa_index_to_m(74), Some(0.98));
+        assert_eq!(sisa_index_to_m(75), Some(1.0));
+        assert_eq!(sisa_index_to_m(99), Some(1.96));
+        assert_eq!(sisa_index_to_m(100), Some(2.0));
+        assert!((sisa_index_to_m(107).unwrap() - 3.12).abs() < 1e-12);
+        assert_eq!(sisa_index_to_m(125), Some(6.0));
+        assert_eq!(sisa_index_to_m(126), None);
+        assert_eq!(sisa_index_to_m(254), None);
+        assert_eq!(sisa_index_to_m(255), Some(f64::INFINITY));
+    }
+
+    #[test]
+    fn gst_gps_week_offset_and_rollover() {
+        // GST week 0 day 0 is GPS week 1024 (1999-08-22).
+        let t = GstTime { week: 0, tow_s: 0.0 }.to_gps();
+        assert_eq!((t.week, t.tow_s), (1024, 0.0));
+        let cal = t.to_calendar(0.0);
+        assert_eq!((cal.year, cal.month, cal.day), (1999, 8, 22));
+        assert_eq!(GstTime::from_gps(&GpsTime::new(2111, 5.0)).unwrap().week, 1087);
+        assert!(GstTime::from_gps(&GpsTime::new(1000, 0.0)).is_none());
+        assert_eq!(resolve_gst_week(1087, 2111), 1087);
+        // after the first 12-bit rollover (GST week 4096, GPS week 5120)
+        assert_eq!(resolve_gst_week(3, 5120 + 2), 4099);
+        assert_eq!(resolve_gst_week(4095, 5120 + 2), 4095);
+    }
+
+    #[test]
+    fn health_bits_round_trip() {
+        let h = GalHealth::from_rinex_bits(130);
+        assert_eq!(h.e1b, SignalHealth { hs: 1, dvs: false });
+        assert_eq!(h.e5b, SignalHealth { hs: 1, dvs: false });
+        assert!(h.e5a.ok());
+        assert_eq!(h.to_rinex_bits(), 130);
+        for bits in 0..512 {
+            assert_eq!(GalHealth::from_rinex_bits(bits).to_rinex_bits(), bits);
+        }
+    }
+}
