@@ -139,7 +139,10 @@ fn rinex_galileo_orbits_and_clocks_match_precise_sp3() {
         by_source(GalNavSource::Inav),
         by_source(GalNavSource::Fnav)
     );
-    assert_eq!(by_source(GalNavSource::Inav) + by_source(GalNavSource::Fnav), 1602);
+    assert_eq!(
+        (by_source(GalNavSource::Inav), by_source(GalNavSource::Fnav)),
+        (821, 781)
+    );
     assert_eq!(nav.galileo_iono.unwrap().ai, [2.8250e+01, 7.8125e-03, 1.0071e-02]);
     let gaut = nav.gst_utc.unwrap();
     assert_eq!(
@@ -151,6 +154,7 @@ fn rinex_galileo_orbits_and_clocks_match_precise_sp3() {
 
     let e01 = &nav.galileo[0];
     assert_eq!((e01.prn, e01.iod_nav, e01.week, e01.toe_s), (1, 61, 2111, 343_800.0));
+    assert_eq!(e01.source, GalNavSource::Fnav, "data sources 258");
     assert_eq!(e01.toc().diff_s(&e01.toe()), 0.0);
     assert_eq!((e01.sisa_m, e01.bgd_e1e5a_s), (3.12, -1.862645149231e-09));
 
@@ -302,8 +306,16 @@ fn inav_from_x20p_log() {
     let d = decode_ubx(X20P_UBX);
     let c = *d.inav_counts();
     println!("X20P I/NAV: {c:?}, {} sets", d.galileo().len());
-    assert_eq!(c.crc_failures, 0, "intact frames");
-    assert_eq!(c.even_odd_errors, 0);
-    assert_eq!(c.ephemerides, d.galileo().len() as u64);
-    assert!(d.galileo().len() > 0);
+    assert_eq!(
+        (c.pages, c.crc_failures, c.even_odd_errors, c.short),
+        (396, 0, 0, 0),
+        "intact frames"
+    );
+    assert_eq!(c.ephemerides, 7);
+    assert_eq!(d.galileo().len(), 7);
+    // every set usable right away: healthy E1-B, a SISA from the table
+    for e in d.galileo().iter() {
+        assert!(e.signal_health().ok(), "E{:02}", e.prn);
+        assert!(e.sisa_m.is_finite(), "E{:02} SISA {}", e.prn, e.sisa_m);
+    }
 }

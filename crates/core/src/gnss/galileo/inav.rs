@@ -11,9 +11,9 @@
 
 use super::{
     resolve_gst_week, sisa_index_to_m, GalEphemeris, GalHealth, GalNavSource, GstOffset, GstTime, NequickCoeffs,
-    SignalHealth, GAL_WEEK_S, GST_GPS_WEEK_OFFSET, MAX_GAL_PRN,
+    SignalHealth, GST_GPS_WEEK_OFFSET, MAX_GAL_PRN,
 };
-use crate::gnss::constants::GPS_PI;
+use crate::gnss::constants::{GPS_PI, WEEK_S};
 
 /// 32-bit words of one page as u-blox RXM-SFRBX delivers it: even half in words 0-3,
 /// odd half in words 4-7, each MSB first.
@@ -96,6 +96,8 @@ pub struct InavCounts {
     pub even_odd_errors: u64,
     pub crc_failures: u64,
     pub bad_prn: u64,
+    /// Complete sets with a value outside its range ([`GalEphemeris::check_ranges`]).
+    pub out_of_range: u64,
     /// Alert pages (page type 1): no navigation data.
     pub alert_pages: u64,
     /// Dummy pages (word type 63).
@@ -138,6 +140,31 @@ impl Default for InavDecoder {
     }
 }
 
+/// Bits of the even and the odd half before the CRC: flags + 112 data bits, and flags +
+/// 16 data + 40 reserved + 22 SAR + 2 spare (OS SIS ICD 4.3.2.1, Table 38).
+const CRC_EVEN_BITS: usize = 114;
+const CRC_ODD_BITS: usize = 82;
+
+/// The CRC-24Q of a page's 196 protected bits (OS SIS ICD 4.3.5).
+fn page_crc(page: &Bits<'_>) -> u32 {
+    let mut v = [0u32; 7];
+    for i in 0..CRC_EVEN_BITS + CRC_ODD_BITS {
+        let src = if i < CRC_EVEN_BITS { i } else { ODD + i - CRC_EVEN_BITS };
+        v[i / 32] |= page.get(src, 1) << (31 - i % 32);
+    }
+    crc24q(&Bits(&v), CRC_EVEN_BITS + CRC_ODD_BITS)
+}
+
+/// Where bit `i` of the 128-bit data word sits in the page: 112 in the even half after
+/// its two flags, 16 in the odd half after its two flags.
+fn word_bit_in_page(i: usize) -> usize {
+    if i < 112 {
+        2 + i
+    } else {
+        ODD + 2 + i - 112
+    }
+}
+
 /// Check one page and extract its 128-bit data word, or None for an alert page.
 fn page_word(page: &[u32]) -> Result<Option<[u32; 4]>, PageIssue> {
     if page.len() < PAGE_WORDS {
@@ -148,17 +175,8 @@ fn page_word(page: &[u32]) -> Result<Option<[u32; 4]>, PageIssue> {
     if (even, odd) != (0, 1) {
         return Err(PageIssue::EvenOdd(even, odd));
     }
-    // 114 bits of the even half, 82 of the odd one, then the CRC
-    let crc_bits: Vec<u32> = {
-        let mut v = [0u32; 7];
-        for i in 0..196 {
-            let src = if i < 114 { i } else { ODD + i - 114 };
-            v[i / 32] |= b.get(src, 1) << (31 - i % 32);
-        }
-        v.to_vec()
-    };
-    let computed = crc24q(&Bits(&crc_bits), 196);
-    let broadcast = b.get(ODD + 82, 24);
+    let computed = page_crc(&b);
+    let broadcast = b.get(ODD + CRC_ODD_BITS, 24);
     if computed != broadcast {
         return Err(PageIssue::Crc { computed, broadcast });
     }
@@ -167,8 +185,7 @@ fn page_word(page: &[u32]) -> Result<Option<[u32; 4]>, PageIssue> {
     }
     let mut word = [0u32; 4];
     for i in 0..128 {
-        let src = if i < 112 { 2 + i } else { ODD + 2 + i - 112 };
-        word[i / 32] |= b.get(src, 1) << (31 - i % 32);
+        word[i / 32] |= b.get(word_bit_in_page(i), 1) << (31 - i % 32);
     }
     Ok(Some(word))
 }
@@ -282,9 +299,8 @@ impl InavDecoder {
         };
         let w = Bits(&word);
         let word_type = w.get(0, 6) as u8;
-        let sat = &mut self.sats[prn as usize];
         match word_type {
-            1..=6 | 10 => sat.words[word_type as usize] = Some(word),
+            1..=6 | 10 => self.sats[prn as usize].words[word_type as usize] = Some(word),
             DUMMY_WORD => {
                 self.counts.dummy_pages += 1;
                 return Ok(None);
@@ -295,14 +311,30 @@ impl InavDecoder {
             }
         }
         Ok(match word_type {
-            1..=4 => ephemeris(sat, prn, gps_week).map(InavOutput::Ephemeris),
-            5 => ephemeris(sat, prn, gps_week)
+            1..=4 => self.checked(prn, gps_week).map(InavOutput::Ephemeris),
+            5 => self
+                .checked(prn, gps_week)
                 .map(InavOutput::Ephemeris)
                 .or(Some(InavOutput::Iono(nequick(&word)))),
-            6 => utc(&w, sat, gps_week),
-            10 => ggto(&w, sat, gps_week),
+            6 => utc(&w, &self.sats[prn as usize], gps_week),
+            10 => ggto(&w, &self.sats[prn as usize], gps_week),
             _ => None,
         })
+    }
+}
+
+impl InavDecoder {
+    /// A newly complete set of `prn` if its values are in range (else counted).
+    fn checked(&mut self, prn: u8, gps_week: Option<u32>) -> Option<GalEphemeris> {
+        let eph = ephemeris(&mut self.sats[prn as usize], prn, gps_week)?;
+        match eph.check_ranges() {
+            Ok(()) => Some(eph),
+            Err(why) => {
+                self.counts.out_of_range += 1;
+                tracing::debug!(prn, "I/NAV set not used: {why}");
+                None
+            }
+        }
     }
 }
 
@@ -338,18 +370,18 @@ fn ephemeris(sat: &mut SatWords, prn: u8, gps_week: Option<u32>) -> Option<GalEp
     let toe_s = value(&w1, W1_TOE);
     // toe is in the week of the broadcast within half a week (ICD 5.1.2 hand-over)
     let week = match toe_s - tow_now {
-        d if d > GAL_WEEK_S / 2.0 => week_now - 1,
-        d if d < -GAL_WEEK_S / 2.0 => week_now + 1,
+        d if d > WEEK_S / 2.0 => week_now - 1,
+        d if d < -WEEK_S / 2.0 => week_now + 1,
         _ => week_now,
     };
     if sat.emitted == Some((iod_nav, week)) {
         return None;
     }
     let mut toc_s = value(&w4, W4_TOC);
-    if toc_s - toe_s > GAL_WEEK_S / 2.0 {
-        toc_s -= GAL_WEEK_S;
-    } else if toc_s - toe_s < -GAL_WEEK_S / 2.0 {
-        toc_s += GAL_WEEK_S;
+    if toc_s - toe_s > WEEK_S / 2.0 {
+        toc_s -= WEEK_S;
+    } else if toc_s - toe_s < -WEEK_S / 2.0 {
+        toc_s += WEEK_S;
     }
     let hs = |f: (usize, usize)| w5.get(f.0, f.1) as u8;
     let health = GalHealth {
@@ -454,20 +486,14 @@ mod tests {
     pub(crate) fn page_for(word: [u32; 4]) -> [u32; 8] {
         let wb = Bits(&word);
         let mut page = [0u32; 8];
-        let mut set = |page: &mut [u32; 8], pos: usize, bit: u32| page[pos / 32] |= bit << (31 - pos % 32);
+        let set = |page: &mut [u32; 8], pos: usize, bit: u32| page[pos / 32] |= bit << (31 - pos % 32);
         set(&mut page, ODD, 1);
         for i in 0..128 {
-            let dst = if i < 112 { 2 + i } else { ODD + 2 + i - 112 };
-            set(&mut page, dst, wb.get(i, 1));
+            set(&mut page, word_bit_in_page(i), wb.get(i, 1));
         }
-        let mut crc_bits = [0u32; 7];
-        for i in 0..196 {
-            let src = if i < 114 { i } else { ODD + i - 114 };
-            crc_bits[i / 32] |= Bits(&page).get(src, 1) << (31 - i % 32);
-        }
-        let crc = crc24q(&Bits(&crc_bits), 196);
+        let crc = page_crc(&Bits(&page));
         for k in 0..24 {
-            set(&mut page, ODD + 82 + k, crc >> (23 - k) & 1);
+            set(&mut page, ODD + CRC_ODD_BITS + k, crc >> (23 - k) & 1);
         }
         page
     }
@@ -501,6 +527,52 @@ mod tests {
             ),
             (5, 1, 1, 1, 1, 1)
         );
+    }
+
+    /// A 128-bit word of type `word_type` with `fields` (start, len, raw value) set.
+    fn word(word_type: u32, fields: &[(usize, usize, u32)]) -> [u32; 4] {
+        let mut w = [0u32; 4];
+        for &(pos, len, raw) in [(0, 6, word_type)].iter().chain(fields) {
+            for k in 0..len {
+                let bit = raw >> (len - 1 - k) & 1;
+                w[(pos + k) / 32] |= bit << (31 - (pos + k) % 32);
+            }
+        }
+        w
+    }
+
+    #[test]
+    fn a_set_needs_words_1_to_4_with_one_iodnav_and_a_word_5() {
+        let iod = |v| (6, 10, v);
+        // sqrt(A) = 5440.6 m^1/2 (raw x 2^-19), toe 3438 x 60 s, SVID 1, SISA index 107
+        let sqrt_a = (W1_SQRT_A.0, 32, (5440.6 * 524_288.0) as u32);
+        let w1 = word(1, &[iod(61), (16, 14, 3438), sqrt_a]);
+        let w2 = word(2, &[iod(61)]);
+        let w3 = word(3, &[iod(61), (W3_SISA.0, 8, 107)]);
+        let w4_other = word(4, &[iod(60), (W4_SVID.0, 6, 1), (W4_TOC.0, 14, 3438)]);
+        let w4 = word(4, &[iod(61), (W4_SVID.0, 6, 1), (W4_TOC.0, 14, 3438)]);
+        // GST week 1087 (GPS 2111), TOW 344540 s; E1-B HS 0
+        let w5 = word(5, &[(W5_WN.0, 12, 1087), (W5_TOW.0, 20, 344_540)]);
+        let mut d = InavDecoder::new();
+        let mut feed = |w: [u32; 4]| d.push(1, &page_for(w), Some(2111)).unwrap();
+        assert!(matches!(feed(w5), Some(InavOutput::Iono(_))));
+        for w in [w1, w2, w3, w4_other] {
+            assert_eq!(feed(w), None, "IODnav 60 in word 4");
+        }
+        let Some(InavOutput::Ephemeris(e)) = feed(w4) else {
+            panic!("no set");
+        };
+        assert_eq!(
+            (e.prn, e.iod_nav, e.week, e.toe_s, e.toc_s),
+            (1, 61, 2111, 206_280.0, 206_280.0)
+        );
+        assert!((e.sqrt_a_sqrtm - 5440.6).abs() < 2e-6);
+        assert!((e.sisa_m - 3.12).abs() < 1e-12);
+        assert!(
+            matches!(feed(w5), Some(InavOutput::Iono(_))),
+            "the same set is given once"
+        );
+        assert_eq!(d.counts().ephemerides, 1);
     }
 
     #[test]

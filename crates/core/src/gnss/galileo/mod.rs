@@ -463,9 +463,6 @@ impl GalStore {
     }
 }
 
-/// Seconds in a week, for week hand-over arithmetic.
-pub(crate) const GAL_WEEK_S: f64 = WEEK_S;
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -499,6 +496,76 @@ mod tests {
         // after the first 12-bit rollover (GST week 4096, GPS week 5120)
         assert_eq!(resolve_gst_week(3, 5120 + 2), 4099);
         assert_eq!(resolve_gst_week(4095, 5120 + 2), 4095);
+    }
+
+    /// ESBC00DNK 2020-06-25 E01 IODnav 61 (F/NAV), as the RINEX reader gives it.
+    fn e01() -> GalEphemeris {
+        GalEphemeris {
+            prn: 1,
+            source: GalNavSource::Fnav,
+            week: 2111,
+            toe_s: 343_800.0,
+            toc_s: 343_800.0,
+            af0_s: -8.846927667037e-04,
+            af1_s_per_s: -7.972289495228e-12,
+            bgd_e1e5a_s: -1.862645149231e-09,
+            bgd_e1e5b_s: -2.0e-09,
+            iod_nav: 61,
+            sisa_m: 3.12,
+            crs_m: 1.865625e+01,
+            delta_n_radps: 2.656539226950e-09,
+            m0_rad: -1.832282909549,
+            cuc_rad: 8.568167686462e-07,
+            e: 9.650341235101e-05,
+            cus_rad: 1.049041748047e-05,
+            sqrt_a_sqrtm: 5.440602037430e+03,
+            cic_rad: 1.862645149231e-09,
+            omega0_rad: 2.123282284601e-01,
+            cis_rad: -1.452863216400e-07,
+            i0_rad: 9.828296477370e-01,
+            crc_m: 1.29875e+02,
+            omega_rad: -2.778709093141,
+            omega_dot_radps: -5.216288707934e-09,
+            idot_radps: -6.996720012901e-10,
+            ..GalEphemeris::default()
+        }
+    }
+
+    #[test]
+    fn state_velocity_clock_and_group_delay() {
+        let e = e01();
+        let t = GpsTime::new(2111, 345_600.0);
+        let pr_m = 24_000e3;
+        let s = e.state_at_transmit(&t, pr_m);
+        // Galileo MEO radius: a = 5440.6^2 = 29 600 km
+        assert!((s.pos_ecef_m.norm() - 29.600e6).abs() < 5e3, "{}", s.pos_ecef_m.norm());
+        // velocity = the derivative of the position (central difference over +-0.5 s)
+        let t_tx = t.add_s(-pr_m / C_MPS - e.clock_poly_s(&t));
+        let d = e.position_ecef_m(&t_tx.add_s(0.5)) - e.position_ecef_m(&t_tx.add_s(-0.5));
+        assert!((d - s.vel_ecef_mps).norm() < 1e-3, "{d} vs {}", s.vel_ecef_mps);
+        // the E1 user removes BGD(E1,E5a) from an F/NAV clock and BGD(E1,E5b) from I/NAV
+        let tx = t.add_s(-0.08);
+        assert_eq!(e.clock_e1_s(&tx), e.clock_iono_free_s(&tx) - e.bgd_e1e5a_s);
+        let inav = GalEphemeris {
+            source: GalNavSource::Inav,
+            ..e
+        };
+        assert_eq!(inav.clock_e1_s(&tx), inav.clock_iono_free_s(&tx) - inav.bgd_e1e5b_s);
+        assert!((s.clock_s - e.clock_e1_s(&t_tx)).abs() < 1e-15);
+        assert_eq!(s.ura_m, 3.12);
+        // the relativistic term: F e sqrt(A) sin E, below 1 ns at e = 1e-4
+        let rel = e.clock_iono_free_s(&tx) - e.clock_poly_s(&tx);
+        assert!(rel.abs() > 0.0 && rel.abs() < 2.4e-10, "{rel}");
+        assert_eq!(e.check_ranges(), Ok(()));
+        assert!(e.check_at(&t).is_ok());
+        assert_eq!(
+            e.check_at(&GpsTime::new(2111, 343_800.0 - 601.0)),
+            Err(EphemerisIssue::OutsideFit)
+        );
+        assert_eq!(
+            e.check_at(&GpsTime::new(2111, 343_800.0 + 14_401.0)),
+            Err(EphemerisIssue::OutsideFit)
+        );
     }
 
     #[test]

@@ -736,6 +736,80 @@ mod tests {
         assert!(matches!(parse("not a nav file\n"), Err(RinexError::NotRinex { .. })));
     }
 
+    /// ESBC00DNK 2020-06-25's first E01 record: F/NAV (data sources 258 = bit 1 F/NAV
+    /// E5a-I + bit 8 clock for E5a/E1), so no E5b BGD.
+    const GAL: &str = "     3.04           N: GNSS NAV DATA    M: Mixed            RINEX VERSION / TYPE
+GAL    2.8250e+01  7.8125e-03  1.0071e-02  0.0000E+00       IONOSPHERIC CORR
+GAUT -9.3132257462E-10 0.000000000E+00 345600 2111          TIME SYSTEM CORR
+GPGA  2.3574102670E-09 3.996802889E-15 345600 2111          TIME SYSTEM CORR
+                                                            END OF HEADER
+E01 2020 06 24 23 30 00-8.846927667037e-04-7.972289495228e-12 0.000000000000e+00
+     6.100000000000e+01 1.865625000000e+01 2.656539226950e-09-1.832282909549e+00
+     8.568167686462e-07 9.650341235101e-05 1.049041748047e-05 5.440602037430e+03
+     3.438000000000e+05 1.862645149231e-09 2.123282284601e-01-1.452863216400e-07
+     9.828296477370e-01 1.298750000000e+02-2.778709093141e+00-5.216288707934e-09
+    -6.996720012901e-10 2.580000000000e+02 2.111000000000e+03
+     3.120000000000e+00 0.000000000000e+00-1.862645149231e-09 0.000000000000e+00
+     3.445400000000e+05
+";
+
+    #[test]
+    fn v3_galileo_records_beside_gps() {
+        // an I/NAV copy: sources 517 = bits 0, 2 (E1-B, E5b-I) + 9 (clock for E5b/E1)
+        let inav = GAL.replacen("2.580000000000e+02", "5.170000000000e+02", 1).replacen(
+            "3.120000000000e+00 0.000000000000e+00",
+            "-1.00000000000e+00 3.200000000000e+02",
+            1,
+        );
+        let text = format!("{GAL}{}", inav.lines().skip(5).collect::<Vec<_>>().join("\n"));
+        let d = parse(&text).unwrap();
+        assert!(d.ephemerides.is_empty());
+        assert_eq!((d.skipped.non_gps_records, d.skipped.malformed_records), (2, 0));
+        assert_eq!(d.galileo.len(), 2);
+        let e = &d.galileo[0];
+        assert_eq!((e.prn, e.iod_nav, e.week, e.source), (1, 61, 2111, GalNavSource::Fnav));
+        assert_eq!((e.toe_s, e.toc_s, e.af0_s), (343_800.0, 343_800.0, -8.846927667037e-04));
+        assert_eq!(
+            (e.sqrt_a_sqrtm, e.omega_dot_radps),
+            (5.440602037430e+03, -5.216288707934e-09)
+        );
+        assert_eq!(
+            (e.sisa_m, e.bgd_e1e5a_s, e.bgd_e1e5b_s),
+            (3.12, -1.862645149231e-09, 0.0)
+        );
+        assert!(e.health.e1b.ok() && e.health.e5b.ok());
+        let f = &d.galileo[1];
+        assert_eq!(f.source, GalNavSource::Inav);
+        assert_eq!(f.sisa_m, f64::INFINITY, "SISA -1: no accuracy prediction");
+        assert_eq!(f.health.to_rinex_bits(), 320, "3.2e2: E5b DVS + E5b HS 2");
+        assert_eq!(d.galileo_iono.unwrap().ai, [28.25, 7.8125e-03, 1.0071e-02]);
+        assert_eq!(d.gst_utc.unwrap().a0_s, -9.3132257462e-10);
+        let ggto = d.gst_gps.unwrap();
+        assert_eq!(
+            (ggto.a0_s, ggto.t_ref_s, ggto.week),
+            (2.3574102670e-09, 345_600.0, 2111)
+        );
+    }
+
+    #[test]
+    fn v3_galileo_source_and_bad_records() {
+        let inav = GAL.replacen("2.580000000000e+02", "5.170000000000e+02", 1);
+        assert_eq!(parse(&inav).unwrap().galileo[0].source, GalNavSource::Inav);
+        for (from, to) in [
+            ("E01 2020", "E37 2020"),
+            ("5.440602037430e+03", "5.44060203x430e+03"),
+            ("5.440602037430e+03", "0.000000000000e+00"),
+        ] {
+            let d = parse(&GAL.replacen(from, to, 1)).unwrap();
+            assert_eq!((d.galileo.len(), d.galileo_skipped), (0, 1), "{to}");
+            assert_eq!(
+                d.skipped.malformed_records + d.skipped.out_of_range,
+                0,
+                "GPS counts untouched"
+            );
+        }
+    }
+
     #[test]
     fn v3_skips_other_systems_by_record_start() {
         let text = "     3.04           N: GNSS NAV DATA    M: Mixed            RINEX VERSION / TYPE
