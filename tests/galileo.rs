@@ -181,8 +181,9 @@ fn rinex_galileo_orbits_and_clocks_match_precise_sp3() {
             all.extend_from_slice(&s.err_m);
             all_apc.extend_from_slice(&s.err_apc_m);
             radial.extend_from_slice(&s.radial_m);
+            // measured: RMS 0.79-1.54 m, max 0.98-7.3 m (late in a 4-h window)
             assert!(rms(&s.err_m) < 2.0, "{source:?} E{prn:02} RMS {}", rms(&s.err_m));
-            assert!(max < 20.0, "{source:?} E{prn:02} max {max}");
+            assert!(max < 10.0, "{source:?} E{prn:02} max {max}");
         }
         let clk_rms = rms(&clock_resid_m);
         println!(
@@ -313,9 +314,11 @@ fn inav_from_x20p_log() {
     );
     assert_eq!(c.ephemerides, 7);
     assert_eq!(d.galileo().len(), 7);
-    // every set usable right away: healthy E1-B, a SISA from the table
+    // every set has a SISA from the table and healthy E1-B, except E14 and E18 (the
+    // two satellites in the eccentric orbit, flagged as convbin's E18 above: HS 1)
     for e in d.galileo().iter() {
-        assert!(e.signal_health().ok(), "E{:02}", e.prn);
+        let eccentric = matches!(e.prn, 14 | 18);
+        assert_eq!(e.signal_health().ok(), !eccentric, "E{:02} {:?}", e.prn, e.health);
         assert!(e.sisa_m.is_finite(), "E{:02} SISA {}", e.prn, e.sisa_m);
     }
 }
