@@ -300,6 +300,23 @@ fn inav_from_sfrbx_matches_convbin() {
     assert_eq!((matched, distinct.len()), (19, 28));
     assert!(missed.iter().all(|(_, iod)| *iod == 125), "{missed:?}");
     assert_eq!((c.pages, c.crc_failures, c.even_odd_errors), (2994, 0, 0));
+    // word 5's NeQuick coefficients and word 6's GST-UTC, as convbin's header has them
+    let (iono, ours) = (nav.galileo_iono.unwrap(), d.galileo().iono.unwrap());
+    for k in 0..3 {
+        assert!(
+            close(ours.ai[k], iono.ai[k], iono.ai[k].abs() * 5e-4),
+            "ai{k}: {:?} vs {:?}",
+            ours,
+            iono
+        );
+    }
+    let (utc, leap_s) = d.galileo().gst_utc.unwrap();
+    let gaut = nav.gst_utc.unwrap();
+    assert_eq!((utc.t_ref_s, utc.week, leap_s), (gaut.t_ref_s, gaut.week, 18));
+    assert!(
+        close(utc.a0_s, gaut.a0_s, 1e-19) && utc.a1_s_per_s == gaut.a1_s_per_s,
+        "{utc:?} vs {gaut:?}"
+    );
 }
 
 #[test]
