@@ -339,3 +339,32 @@ fn inav_from_x20p_log() {
         assert!(e.sisa_m.is_finite(), "E{:02} SISA {}", e.prn, e.sisa_m);
     }
 }
+
+/// One flipped bit in the first Galileo SFRBX's page (UBX checksum redone, so only the
+/// page CRC can catch it): rejected and counted, the other pages as before.
+#[test]
+fn corrupted_inav_page_is_counted() {
+    let mut bytes = common::data_bytes(COLDSTART_UBX);
+    let at = (0..bytes.len() - 8)
+        .find(|&i| bytes[i..i + 4] == [0xB5, 0x62, 0x02, 0x13] && bytes[i + 6] == 2)
+        .expect("a Galileo SFRBX");
+    let len = usize::from(u16::from_le_bytes([bytes[at + 4], bytes[at + 5]]));
+    // payload: 8-byte header, then the words (little-endian u32); flip a data bit of word 1
+    bytes[at + 6 + 8 + 4] ^= 0x10;
+    let (mut ck_a, mut ck_b) = (0u8, 0u8);
+    for b in &bytes[at + 2..at + 6 + len] {
+        ck_a = ck_a.wrapping_add(*b);
+        ck_b = ck_b.wrapping_add(ck_a);
+    }
+    bytes[at + 6 + len] = ck_a;
+    bytes[at + 7 + len] = ck_b;
+    let mut d = UbxDecoder::new();
+    let mut out = Vec::new();
+    d.push(&bytes, &mut out);
+    d.finish(&mut out);
+    let c = *d.inav_counts();
+    assert_eq!((c.pages, c.crc_failures, c.even_odd_errors), (2994, 1, 0), "{c:?}");
+    assert_eq!(d.counts().bad_checksum, 0);
+    // the lost word is heard again in the next subframe: the same 19 sets
+    assert_eq!((c.ephemerides, c.unused_words), (19, 1665), "{c:?}");
+}
