@@ -8,67 +8,15 @@ use std::collections::BTreeMap;
 
 use coastnav_core::gnss::constants::C_MPS;
 use coastnav_core::gnss::galileo::{GalEphemeris, GalNavSource, GalStore};
-use coastnav_core::gnss::time::GpsTime;
 use coastnav_core::ingest::rinex::nav::read_nav;
 use coastnav_core::ingest::ubx::UbxDecoder;
-use nalgebra::Vector3;
+use common::sp3::{read_sp3, Sp3Epoch};
 
 const SP3: &str = "nav-solutions_data/GRG0MGXFIN_20201770000_01D_15M_ORB.SP3";
 const ESBC_NAV: &str = "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz";
 const COLDSTART_UBX: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.ubx.gz";
 const COLDSTART_NAV: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.nav";
 const X20P_UBX: &str = "rtklibexplorer_GNSS_IMU/gnss_1730.ubx.gz";
-
-/// SP3 "bad or absent" clock value, microseconds.
-const SP3_BAD_CLOCK_US: f64 = 999_999.0;
-
-struct Sp3Sat {
-    prn: u8,
-    pos_m: Vector3<f64>,
-    clock_s: Option<f64>,
-}
-
-struct Sp3Epoch {
-    t: GpsTime,
-    sats: Vec<Sp3Sat>,
-}
-
-/// The position records of one system (`system`: 'E') of an SP3-c/d file in GPS time.
-fn read_sp3(text: &str, system: char) -> Vec<Sp3Epoch> {
-    let mut epochs: Vec<Sp3Epoch> = Vec::new();
-    let tag = format!("P{system}");
-    let mut lines = text.lines();
-    let first = lines.next().expect("SP3 header");
-    assert!(first.starts_with("#c") || first.starts_with("#d"), "SP3-c/d: {first:?}");
-    let mut time_system_seen = false;
-    for line in lines {
-        if line.starts_with("%c") && !time_system_seen {
-            assert_eq!(line[9..12].trim(), "GPS", "time system");
-            time_system_seen = true;
-        } else if let Some(rest) = line.strip_prefix("* ") {
-            let f: Vec<&str> = rest.split_whitespace().collect();
-            let n = |k: usize| f[k].parse::<u32>().expect("epoch field");
-            let sec: f64 = f[5].parse().expect("epoch seconds");
-            let t = GpsTime::from_calendar(n(0) as i32, n(1), n(2), n(3), n(4), sec).expect("valid epoch");
-            epochs.push(Sp3Epoch { t, sats: Vec::new() });
-        } else if let Some(rest) = line.strip_prefix(tag.as_str()) {
-            let epoch = epochs.last_mut().expect("record before the first epoch");
-            let prn: u8 = rest[..2].trim().parse().expect("PRN");
-            let v: Vec<f64> = (0..4)
-                .map(|k| {
-                    let s = rest.get(2 + 14 * k..16 + 14 * k).unwrap_or("").trim();
-                    s.parse().unwrap_or(SP3_BAD_CLOCK_US)
-                })
-                .collect();
-            let pos_m = Vector3::new(v[0], v[1], v[2]) * 1e3;
-            if pos_m.norm() > 0.0 {
-                let clock_s = (v[3].abs() < SP3_BAD_CLOCK_US).then_some(v[3] * 1e-6);
-                epoch.sats.push(Sp3Sat { prn, pos_m, clock_s });
-            }
-        }
-    }
-    epochs
-}
 
 fn rms(v: &[f64]) -> f64 {
     (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()

@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests: data paths and error statistics.
 #![allow(dead_code)]
 
+pub mod sp3;
+
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::{Command, Output};
