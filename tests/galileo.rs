@@ -10,7 +10,7 @@ use coastnav_core::gnss::constants::C_MPS;
 use coastnav_core::gnss::galileo::{GalEphemeris, GalNavSource, GalStore};
 use coastnav_core::ingest::rinex::nav::read_nav;
 use coastnav_core::ingest::ubx::UbxDecoder;
-use common::sp3::{read_sp3, Sp3Epoch};
+use common::sp3::{read_sp3, relativistic_s, Sp3Epoch};
 
 const SP3: &str = "nav-solutions_data/GRG0MGXFIN_20201770000_01D_15M_ORB.SP3";
 const ESBC_NAV: &str = "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz";
@@ -41,7 +41,6 @@ struct SatStats {
 const APC_RADIAL_M: f64 = -0.8;
 
 fn compare(sp3: &[Sp3Epoch], store: &GalStore, source: GalNavSource) -> (BTreeMap<u8, SatStats>, Vec<f64>) {
-    let pos_at = |i: usize, prn: u8| sp3.get(i)?.sats.iter().find(|s| s.prn == prn).map(|s| s.pos_m);
     let mut per_sat: BTreeMap<u8, SatStats> = BTreeMap::new();
     let mut clock_resid_m = Vec::new();
     for (i, epoch) in sp3.iter().enumerate() {
@@ -57,12 +56,7 @@ fn compare(sp3: &[Sp3Epoch], store: &GalStore, source: GalNavSource) -> (BTreeMa
             s.radial_m.push(diff.dot(&up));
             s.err_apc_m.push((diff - up * APC_RADIAL_M).norm());
             // IGS clocks leave out the periodic relativistic term: add it from the orbit
-            let neighbours = i
-                .checked_sub(1)
-                .and_then(|j| Some((j, pos_at(j, sat.prn)?, pos_at(i + 1, sat.prn)?)));
-            if let (Some(clk), Some((j, before, after))) = (sat.clock_s, neighbours) {
-                let v = (after - before) / sp3[i + 1].t.diff_s(&sp3[j].t);
-                let rel_s = -2.0 * sat.pos_m.dot(&v) / (C_MPS * C_MPS);
+            if let (Some(clk), Some(rel_s)) = (sat.clock_s, relativistic_s(sp3, i, sat.prn)) {
                 diffs.push(eph.clock_iono_free_s(&epoch.t) - (clk + rel_s));
             }
         }

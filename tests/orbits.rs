@@ -10,8 +10,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use coastnav_core::gnss::constants::C_MPS;
 use coastnav_core::gnss::ephemeris::NavStore;
 use coastnav_core::ingest::rinex::nav::read_nav;
-use common::sp3::read_sp3;
-use nalgebra::Vector3;
+use common::sp3::{read_sp3, relativistic_s};
 
 const SP3: &str = "nav-solutions_data/GRG0MGXFIN_20201770000_01D_15M_ORB.SP3";
 const NAV: &str = "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz";
@@ -26,9 +25,6 @@ fn broadcast_orbits_and_clocks_match_precise_sp3() {
         assert!(store.insert(*e));
     }
 
-    // Centre-of-mass positions by epoch, for the velocities of the relativistic term.
-    let pos_at =
-        |i: usize, prn: u8| -> Option<Vector3<f64>> { sp3.get(i)?.sats.iter().find(|s| s.prn == prn).map(|s| s.pos_m) };
     let mut pos_err_m = Vec::new();
     let mut radial_m = Vec::new();
     let mut clock_resid_m = Vec::new();
@@ -56,12 +52,7 @@ fn broadcast_orbits_and_clocks_match_precise_sp3() {
             }
             pos_err_m.push(d);
             *compared.entry(sat.prn).or_default() += 1;
-            let neighbours = i
-                .checked_sub(1)
-                .and_then(|j| Some((j, pos_at(j, sat.prn)?, pos_at(i + 1, sat.prn)?)));
-            if let (Some(clk), Some((j, before, after))) = (sat.clock_s, neighbours) {
-                let v = (after - before) / sp3[i + 1].t.diff_s(&sp3[j].t);
-                let rel_s = -2.0 * sat.pos_m.dot(&v) / (C_MPS * C_MPS);
+            if let (Some(clk), Some(rel_s)) = (sat.clock_s, relativistic_s(&sp3, i, sat.prn)) {
                 let broadcast_s = eph.clock_s(&epoch.t) + eph.tgd_s;
                 clock_diff_s.push(broadcast_s - (clk + rel_s));
                 clock_diff_no_rel_s.push(broadcast_s - clk);

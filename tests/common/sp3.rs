@@ -1,6 +1,7 @@
 //! A small SP3-c/d precise-orbit reader for the tests that check broadcast
 //! orbits against it (tests/orbits.rs: GPS, tests/galileo.rs: Galileo).
 
+use coastnav_core::gnss::constants::C_MPS;
 use coastnav_core::gnss::time::GpsTime;
 use nalgebra::Vector3;
 
@@ -71,4 +72,15 @@ pub fn read_sp3(text: &str, system: char) -> Vec<Sp3Epoch> {
     assert!(time_system_seen, "no %c line");
     assert_eq!(epochs.len(), n_epochs, "epoch count in header");
     epochs
+}
+
+/// The periodic relativistic clock term of satellite `prn` at epoch `i`, s, which
+/// IGS clocks leave out: -2 r.v / c^2, the velocity from the neighbouring epochs'
+/// positions. None at the file's ends or where a neighbour lacks the satellite.
+pub fn relativistic_s(sp3: &[Sp3Epoch], i: usize, prn: u8) -> Option<f64> {
+    let pos_at = |k: usize| sp3.get(k)?.sats.iter().find(|s| s.prn == prn).map(|s| s.pos_m);
+    let j = i.checked_sub(1)?;
+    let (here, before, after) = (pos_at(i)?, pos_at(j)?, pos_at(i + 1)?);
+    let v = (after - before) / sp3[i + 1].t.diff_s(&sp3[j].t);
+    Some(-2.0 * here.dot(&v) / (C_MPS * C_MPS))
 }
