@@ -310,10 +310,12 @@ fn benefit_by_oscillator() {
         let (_, _, s, a) = table.iter().find(|t| t.0 == l && t.1 == p).unwrap();
         a.0 / s.0 - 1.0
     };
-    // white errors (the paper's setting): little for a TCXO, large gains for the rest
-    assert!(change("white errors", "tcxo-low").abs() <= 0.05);
-    for p in ["ocxo", "csac", "rubidium"] {
-        assert!(change("white errors", p) <= -0.4, "{p}: {}", change("white errors", p));
+    // white errors (the paper's setting; the physical limit is ~-60%): a TCXO
+    // measurably better, never worse; OCXO at least 40% below snapshot, CSAC and
+    // rubidium 50%. Measured: -1%, -56%, -51%, -61%
+    assert!((-0.05..0.0).contains(&change("white errors", "tcxo-low")));
+    for (p, goal) in [("ocxo", -0.4), ("csac", -0.5), ("rubidium", -0.5)] {
+        assert!(change("white errors", p) <= goal, "{p}: {}", change("white errors", p));
     }
     // errors correlated over minutes cannot be averaged away by any clock: with the
     // correlation time given to the filter, clock aiding never harms (without it, a

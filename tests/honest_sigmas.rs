@@ -304,3 +304,40 @@ fn real_stations_with_the_iono_field() {
     );
     assert!(north[0].1 >= 0.95, "ZIMM north {}", north[0].1);
 }
+
+/// The velocity's reported sigmas, scaled by the Dopplers' own learnt variance
+/// factor, on a station that stands still (every velocity is an error): about
+/// 95% inside 1.96 sigma per axis. Measured on ESBC: 97.9/97.6/97.8%; with the
+/// Doppler model's fixed 0.03 m/s, 100/100/100% (sigmas 3.2x too large).
+#[test]
+fn standing_station_velocity_sigmas_are_honest() {
+    let (name, obs, nav, _) = common::real_stations()[1];
+    let (mut inside, mut n) = ([0usize; 3], 0usize);
+    Replay::open(
+        &common::data(obs),
+        &[common::data(nav)],
+        &options("tcxo-unknown", ModelConfig::default()),
+    )
+    .unwrap()
+    .run(|s| {
+        let Ok(v) = &s.outcome.velocity else { return Ok(()) };
+        let sigma = v.sigma_enu_mps();
+        for (k, c) in inside.iter_mut().enumerate() {
+            *c += usize::from(v.enu_mps[k].abs() <= 1.96 * sigma[k]);
+        }
+        n += 1;
+        Ok(())
+    })
+    .unwrap();
+    let share = inside.map(|c| c as f64 / n as f64);
+    eprintln!(
+        "{name} velocity: {n} epochs, inside 1.96 sigma E/N/U {:.1}/{:.1}/{:.1}%",
+        100.0 * share[0],
+        100.0 * share[1],
+        100.0 * share[2]
+    );
+    assert!(n > 2800, "{name}: {n} velocities");
+    for (k, s) in share.iter().enumerate() {
+        assert!((0.90..=0.99).contains(s), "{name}: axis {k}: {:.1}% inside", 100.0 * s);
+    }
+}

@@ -124,6 +124,10 @@ pub struct Engine {
     /// with the broadcast ionosphere.
     noise: NoiseScale,
     iono_known: bool,
+    /// The same for the Doppler solve's sigmas: a receiver that moves sees
+    /// Dopplers several times noisier than one that stands (tracking under
+    /// dynamics), which no C/N0 model tells.
+    doppler_noise: NoiseScale,
 }
 
 impl Default for Engine {
@@ -173,6 +177,7 @@ impl Engine {
             held_out: HoldOut::default(),
             noise: NoiseScale::new(cfg.model.learning),
             iono_known: false,
+            doppler_noise: NoiseScale::new(cfg.model.learning),
         }
     }
 
@@ -293,6 +298,7 @@ impl Engine {
         }
         let scale = self.noise.scale();
         let fix = fix.map(|f| f.with_reported_scale(scale));
+        let velocity = self.learn_doppler_noise(&obs.time, velocity);
         let clock = solved.clock.map(|c| ClockReport {
             state: c.state.with_reported_scale(scale),
             ..c
@@ -311,6 +317,23 @@ impl Engine {
             held_out: self.held_out.sats().collect(),
             integrity_snapshot: solved.side.filter(|_| self.cfg.raim.snapshot_beside),
         }
+    }
+
+    /// A velocity that passed its residual test tells the Dopplers' noise scale;
+    /// the velocity is reported with the scale learnt so far (its estimate, and
+    /// what the filter and the position model took of it, unchanged).
+    fn learn_doppler_noise(
+        &mut self,
+        t: &GpsTime,
+        velocity: Result<VelocityFix, NoVelocity>,
+    ) -> Result<VelocityFix, NoVelocity> {
+        let v = velocity?;
+        if let (Some(s), Some(th)) = (v.statistic, v.threshold) {
+            if s <= th {
+                self.doppler_noise.learn(t, s, v.dof);
+            }
+        }
+        Ok(v.with_reported_scale(self.doppler_noise.scale()))
     }
 
     /// Velocity and clock drift from the Dopplers at the epoch's final fix.

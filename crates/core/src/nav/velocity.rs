@@ -95,6 +95,17 @@ impl VelocityFix {
     pub fn clock_drift_sigma_mps(&self) -> f64 {
         self.clock_drift_var_m2ps2.max(0.0).sqrt()
     }
+
+    /// As reported: the covariances scaled by the learnt factor on the Doppler
+    /// sigmas ([`super::noise::NoiseScale`]); the estimate and the drift the
+    /// filter takes unchanged.
+    pub fn with_reported_scale(mut self, scale: f64) -> VelocityFix {
+        let var = scale * scale;
+        self.cov *= var;
+        self.cov_enu *= var;
+        self.clock_drift_var_m2ps2 *= var;
+        self
+    }
 }
 
 /// The residual test's threshold for a number of degrees of freedom: RAIM's
