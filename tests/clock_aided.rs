@@ -644,15 +644,14 @@ fn calibrated_real_clocks_never_harm() {
         );
         assert_eq!(snap.2, 0);
         assert!(cal.2 > 2000, "{name}: {} clock-aided epochs", cal.2);
-        // no worse, within 1%. Measured: ZIMM V RMS -0.4%, V95 0.0%; ESBC V RMS
-        // +0.7%, V95 -0.4% (before the prior carried the common mode's variance:
-        // +2.5% / -1.2%): errors correlated for hours leave a 30-s station clock
-        // little to add
+        // no worse, within 1%: errors correlated for hours leave a 30-s station
+        // clock little to add. Measured, with the correlation time learnt from the
+        // residuals (~5000 s on ESBC): ZIMM V RMS -0.7%, V95 -0.6%; ESBC (GPS +
+        // Galileo) +0.4%, -1.4%. With the configured 300 s the prior was credited
+        // with averaging hour-long errors: ESBC +1.5% (GPS alone +0.7%; before
+        // the prior carried the common mode's variance +2.5%)
         assert!(cal.1 <= snap.1 * 1.01, "{name}: V95 {} vs {}", cal.1, snap.1);
-        // ESBC with Galileo (GPS+Galileo E1 since issue 17): V RMS +1.5%, V95 below
-        // snapshot; not yet understood (the inter-system bias state), hence 2%
-        let tol = if name == "ESBC" { 1.02 } else { 1.01 };
-        assert!(cal.0 <= snap.0 * tol, "{name}: V RMS {} vs {}", cal.0, snap.0);
+        assert!(cal.0 <= snap.0 * 1.01, "{name}: V RMS {} vs {}", cal.0, snap.0);
     }
 }
 

@@ -30,6 +30,7 @@ use nalgebra::{Matrix2, Matrix3, Matrix4, Matrix5, SMatrix, SVector, Vector3, Ve
 use serde::{Deserialize, Serialize};
 
 use super::clock::ClockModel;
+use super::correlation::CorrelationTime;
 use super::measurement::Weights;
 use super::oscillator::Oscillator;
 use super::wls::{self, ClockVar, Prior, WlsFix};
@@ -154,6 +155,9 @@ pub struct FilterConfig {
     /// to the next (receiver tracking noise); the rest is correlated. Only used when
     /// `error_correlation_s` > 0.
     pub white_error_fraction: f64,
+    /// Learn the correlation time from the residuals ([`super::correlation`]),
+    /// `error_correlation_s` being where it starts; off: the configured one.
+    pub learn_error_correlation: bool,
     /// Every epoch's Doppler drift is a measurement of the clock drift (it always
     /// starts the filter's drift). Off by default: measured, it takes a TCXO's
     /// benefit on white-error sessions from -1% to -36% in vertical RMS, but on
@@ -176,6 +180,7 @@ impl Default for FilterConfig {
             error_correlation_s: 300.0,
             // tracking noise (0.36 m, DO-229) against a 1.5-3 m single-frequency budget
             white_error_fraction: 0.1,
+            learn_error_correlation: true,
             doppler_drift: false,
         }
     }
@@ -351,13 +356,15 @@ pub struct ClockFilter {
     /// The last epoch's Doppler velocity (ECEF, m/s) and its covariance: what the
     /// constant-velocity model moves the position by.
     velocity: Option<(Vector3<f64>, Matrix3<f64>)>,
+    /// The errors' correlation time as the residuals tell it, boxed: a smoother
+    /// per satellite slot.
+    correlation: Box<CorrelationTime>,
 }
 
 impl ClockFilter {
     pub fn new(model: ClockModel, cfg: FilterConfig) -> Self {
         ClockFilter {
             model,
-            cfg,
             weights: Weights::Integrity,
             x: State::zeros(),
             p: Cov::identity(),
@@ -368,6 +375,22 @@ impl ClockFilter {
             prior_p: Matrix4::identity(),
             prior_p_int: Matrix4::identity(),
             velocity: None,
+            correlation: Box::new(CorrelationTime::new(cfg.error_correlation_s, cfg.white_error_fraction)),
+            cfg,
+        }
+    }
+
+    /// The pseudorange errors' correlation time the clock's information is
+    /// deflated by, s (0: white): learnt from the residuals unless told not to.
+    /// The common-mode state's own time constant stays the configured one
+    /// (measured: learning it too cost the shipped CSAC and rubidium sessions
+    /// +1.0% and +2.9% in vertical RMS, where the deflation alone costs +0.1% and
+    /// +0.2% and takes ESBC's calibrated clock from +1.5% to +0.4%).
+    pub fn error_correlation_s(&self) -> f64 {
+        match (self.cfg.error_correlation_s, self.cfg.learn_error_correlation) {
+            (t, _) if t <= 0.0 => 0.0,
+            (_, true) => self.correlation.seconds(),
+            (t, false) => t,
         }
     }
 
@@ -386,7 +409,7 @@ impl ClockFilter {
 
     /// How the filter takes the pseudorange errors' correlation over time.
     fn errors(&self) -> ErrorTreatment {
-        let tau = self.cfg.error_correlation_s;
+        let tau = self.error_correlation_s();
         // a moving receiver's position forgets within seconds (acceleration), far
         // inside the errors' correlation time: like a snapshot fix it follows them,
         // so it takes the snapshot's common-mode treatment; deflating each epoch by
@@ -647,7 +670,7 @@ impl ClockFilter {
         if let Some(v) = snapshot_clock_var(fix) {
             let share = self.correlated_share();
             self.cm_var_m2 = (share * v.acc_m2, share * v.int_m2);
-            let d = 1.0 + 2.0 * self.cfg.error_correlation_s / dt;
+            let d = 1.0 + 2.0 * self.error_correlation_s() / dt;
             let (acc, int) = (&pred.prior_p, &pred.prior_p_int);
             let gain = gain(self.weighed(acc, int), &CLOCK_ROW, v.w_m2 * d);
             self.prior_p = joseph(acc, &gain, &CLOCK_ROW, v.acc_m2 * d);
@@ -686,6 +709,10 @@ impl ClockFilter {
         self.t = Some(pred.t);
         if let Some(d) = drift {
             self.measure_drift(d);
+        }
+        if self.cfg.learn_error_correlation {
+            let residuals = fix.rows.iter().zip(&fix.residuals_m).map(|(r, v)| (r.sat, *v));
+            self.correlation.learn(&pred.t, residuals);
         }
     }
 

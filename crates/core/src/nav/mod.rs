@@ -3,6 +3,7 @@
 
 pub mod allan;
 pub mod clock;
+pub mod correlation;
 pub mod filter;
 pub mod iono_field;
 pub mod measurement;
