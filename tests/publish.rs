@@ -266,7 +266,11 @@ fn fix_without_velocity_leaves_speed_and_course_empty() {
     );
     assert_eq!(nmea::vtg(&o), "$GPVTG,,T,,M,,N,,K,N*2C\r\n");
     let v = json(&gpsd::tpv(&o, 18, DEVICE));
-    for absent in ["speed", "track", "climb", "velN", "velE", "velD", "eps", "epd", "epc"] {
+    let velocity_fields = [
+        "speed", "track", "climb", "velN", "velE", "velD", "eps", "epd", "epc", "ecefvx", "ecefvy", "ecefvz",
+        "ecefvAcc",
+    ];
+    for absent in velocity_fields {
         assert!(v.get(absent).is_none(), "{absent} present");
     }
 }
@@ -288,6 +292,12 @@ fn tpv_velocity_of_the_hand_set() {
     assert_eq!(v["eps"].as_f64(), Some(0.0387));
     assert_eq!(v["epc"].as_f64(), Some(0.0588));
     assert_eq!(v["epd"].as_f64(), Some(0.44));
+    // the ECEF velocity, and its 95% sphere: 2.80 x sqrt((0.02^2 + 0.01^2 + 0.03^2) / 3)
+    assert_eq!(
+        (v["ecefvx"].as_f64(), v["ecefvy"].as_f64(), v["ecefvz"].as_f64()),
+        (Some(3.0), Some(4.0), Some(-0.5))
+    );
+    assert_eq!(v["ecefvAcc"].as_f64(), Some(0.0604));
     // standing still: any direction
     let mut o = hand_set();
     if let Ok(vel) = &mut o.velocity {

@@ -529,6 +529,12 @@ pub struct TpvVelocity {
     pub eps: f64,
     pub epd: f64,
     pub epc: f64,
+    pub ecefvx: f64,
+    pub ecefvy: f64,
+    pub ecefvz: f64,
+    /// 95% sphere of the ECEF velocity, m/s (as `ecefpAcc` is of the position).
+    #[serde(rename = "ecefvAcc")]
+    pub ecef_v_acc: f64,
 }
 
 fn tpv_velocity(v: &VelocityFix) -> TpvVelocity {
@@ -552,6 +558,10 @@ fn tpv_velocity(v: &VelocityFix) -> TpvVelocity {
         eps: mps(radius_95),
         epd: round(epd, 2),
         epc: mps(NORMAL_95 * e.sigma_up_m),
+        ecefvx: mps(v.ecef_mps.x),
+        ecefvy: mps(v.ecef_mps.y),
+        ecefvz: mps(v.ecef_mps.z),
+        ecef_v_acc: mps(SPHERE_95 * e.spherical_sigma_m()),
     }
 }
 
