@@ -1,13 +1,19 @@
-//! The availability study (issue 5): clock aiding raises worldwide LPV-200
+//! The availability study (issues 5 and 17): clock aiding raises worldwide LPV-200
 //! availability and lowers the levels, with the live path's measurement model
-//! and MHSS; the command writes its table, map and CSV.
+//! and MHSS; Galileo's Walker constellation and the ADD's dual-frequency model;
+//! the command writes its table, map and CSV.
 
-use coastnav::availability::{area_mean, run, Study};
+use coastnav::availability::constellation::{
+    gal24, gal24_period_s, satellites, Constellation, GAL24_INCLINATION_DEG, GAL24_SEMI_MAJOR_AXIS_M,
+};
+use coastnav::availability::error_model::{Frequencies, Ism};
+use coastnav::availability::{area_mean, run, snapshot_levels, Study};
 use coastnav::config::Config;
+use coastnav_core::gnss::geodesy::Lla;
+use coastnav_core::gnss::sat_id::Gnss;
 use coastnav_core::gnss::time::GpsTime;
 use coastnav_core::nav::clock::ClockModel;
 use coastnav_core::nav::oscillator::Oscillator;
-use coastnav_sim::constellation::gps24;
 
 /// ARAIM-like sigmas (URA 0.75 m, no ionospheric residual: a dual-frequency user)
 /// so that LPV-200 (the profile of the study, not the default) is within reach and
@@ -32,13 +38,19 @@ fn study(oscillator: &str) -> Study {
         error_correlation_s: cfg.filter.error_correlation_s,
         solver: cfg.solver,
         clock: Some(ClockModel::from_oscillator(&Oscillator::preset(oscillator).unwrap())),
+        frequencies: Frequencies::Single,
+        ism: Ism::ADD_BASELINE,
     }
+}
+
+fn gps_only(s: &Study) -> Vec<coastnav::availability::constellation::Satellite> {
+    satellites(&[Constellation::Gps24], &s.start)
 }
 
 #[test]
 fn clock_aiding_raises_availability() {
     let s = study("rubidium");
-    let points = run(&s, &gps24(&s.start));
+    let points = run(&s, &gps_only(&s));
     assert_eq!(points.len(), 7 * 12);
     let snap = area_mean(&points, |p| p.snapshot.fraction());
     let aided = area_mean(&points, |p| p.aided.fraction());
@@ -102,4 +114,201 @@ fn command_writes_table_map_and_csv() {
         .unwrap();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--grid-deg"));
+}
+
+#[test]
+fn galileo_walker_geometry() {
+    let t = GpsTime::from_calendar(2024, 3, 20, 0, 0, 0.0).unwrap();
+    let sats = gal24(&t);
+    assert_eq!(sats.len(), 24);
+    let prns: Vec<u8> = sats.iter().map(|e| e.prn).collect();
+    assert_eq!(prns, (1..=24).collect::<Vec<u8>>());
+    // the Keplerian period of a = 29 600 km under Galileo's mu: 14 h 04 min 42 s
+    let period = gal24_period_s();
+    assert!((period - 50_682.0).abs() < 2.0, "period {period}");
+    let normal = |e: &coastnav_core::gnss::galileo::GalEphemeris| {
+        // the orbit normal in the inertial frame aligned with ECEF at t: position x
+        // inertial velocity (the ECEF one, a central difference, plus omega x r)
+        let p = e.position_ecef_m(&t);
+        let v_ecef = (e.position_ecef_m(&t.add_s(0.5)) - e.position_ecef_m(&t.add_s(-0.5))) / 1.0;
+        let w = nalgebra::Vector3::new(0.0, 0.0, coastnav_core::gnss::constants::OMEGA_E_RADPS);
+        let v = v_ecef + w.cross(&p);
+        p.cross(&v).normalize()
+    };
+    for (i, e) in sats.iter().enumerate() {
+        // circular orbit at the reference radius, every sample over a period
+        for k in 0..8 {
+            let r = e.position_ecef_m(&t.add_s(k as f64 * period / 8.0)).norm();
+            assert!((r - GAL24_SEMI_MAJOR_AXIS_M).abs() < 1.0, "E{:02}: r {r}", e.prn);
+        }
+        // inclination 56 deg
+        let incl = normal(e).z.acos().to_degrees();
+        assert!((incl - GAL24_INCLINATION_DEG).abs() < 1e-3, "E{:02}: i {incl}", e.prn);
+        // back where it was after one period, in the inertial frame (the Earth turned)
+        let turn = coastnav_core::gnss::constants::OMEGA_E_RADPS * period;
+        let p0 = e.position_ecef_m(&t);
+        let p1 = e.position_ecef_m(&t.add_s(period));
+        let back = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), turn) * p1;
+        assert!(
+            (back - p0).norm() < 10.0,
+            "E{:02}: {} m off after a period",
+            e.prn,
+            (back - p0).norm()
+        );
+        // three planes of eight: same plane, same normal; planes 120 deg apart in node
+        let plane = i / 8;
+        let first = normal(&sats[plane * 8]);
+        assert!(normal(e).dot(&first) > 1.0 - 1e-9, "E{:02} off its plane", e.prn);
+        // eight slots 45 deg apart in a plane
+        if i % 8 > 0 {
+            let prev = sats[i - 1].position_ecef_m(&t).normalize();
+            let sep = prev.dot(&p0.normalize()).acos().to_degrees();
+            assert!((sep - 45.0).abs() < 1e-6, "E{:02}: {sep} deg from its neighbour", e.prn);
+        }
+    }
+    let node = |n: nalgebra::Vector3<f64>| n.y.atan2(n.x).to_degrees();
+    let (a, b, c) = (node(normal(&sats[0])), node(normal(&sats[8])), node(normal(&sats[16])));
+    let apart = |x: f64, y: f64| (y - x).rem_euclid(360.0);
+    assert!(
+        (apart(a, b) - 120.0).abs() < 1e-6 && (apart(b, c) - 120.0).abs() < 1e-6,
+        "{a} {b} {c}"
+    );
+    // below 56.5 deg of latitude always (the inclination bounds the ground track)
+    for e in &sats {
+        for k in 0..48 {
+            let lat = Lla::from_ecef(&e.position_ecef_m(&t.add_s(k as f64 * 1800.0))).lat_deg();
+            assert!(lat.abs() <= 56.5, "E{:02}: latitude {lat}", e.prn);
+        }
+    }
+    // the study's satellites are Galileo's
+    let s = satellites(&[Constellation::Gal24], &t);
+    assert!(s.iter().all(|s| s.sat.gnss() == Gnss::Galileo) && s.len() == 24);
+}
+
+#[test]
+fn dual_frequency_gps_galileo_beats_single_frequency_gps() {
+    // the default (single-frequency, DO-229 ionosphere) model against the ADD's
+    // dual-frequency model with both constellations, at the same place and times
+    let cfg = Config::parse("[solver.raim]\nprofile = \"lpv-200\"\n").unwrap();
+    let start = GpsTime::from_calendar(2024, 3, 20, 0, 0, 0.0).unwrap();
+    let mut s = Study {
+        start,
+        hours: 1.0,
+        step_s: 600.0,
+        grid_deg: 30.0,
+        rate_hz: 1.0,
+        error_correlation_s: cfg.filter.error_correlation_s,
+        solver: cfg.solver,
+        clock: None,
+        frequencies: Frequencies::Single,
+        ism: Ism::ADD_BASELINE,
+    };
+    let gps = satellites(&[Constellation::Gps24], &start);
+    let both = satellites(&[Constellation::Gps24, Constellation::Gal24], &start);
+    // 45 N 7 E (the Alps), every 10 minutes over an hour
+    let mut pairs = Vec::new();
+    for k in 0..6 {
+        let t = start.add_s(600.0 * k as f64);
+        s.frequencies = Frequencies::Single;
+        let (_, single_gps, ok_single) = snapshot_levels(&s, &gps, 45.0, 7.0, &t).expect("GPS-only levels");
+        s.frequencies = Frequencies::Dual;
+        let (_, dual_both, ok_dual) = snapshot_levels(&s, &both, 45.0, 7.0, &t).expect("GPS+Galileo levels");
+        pairs.push((single_gps, dual_both, ok_single, ok_dual));
+    }
+    eprintln!("VPL single GPS / dual GPS+Galileo (m): {pairs:?}");
+    for (single, dual, ok_single, ok_dual) in pairs {
+        // the single-frequency VPL is ionosphere-bound (tens of metres), the
+        // dual-frequency GPS+Galileo one under LPV-200's 35 m VAL and far smaller
+        assert!(single > 40.0, "single {single}");
+        assert!(dual < 20.0 && dual < 0.4 * single, "dual {dual} vs single {single}");
+        assert!(!ok_single && ok_dual, "LPV-200 single {ok_single}, dual {ok_dual}");
+    }
+}
+
+#[test]
+fn galileo_alone_has_no_levels() {
+    // P_const Galileo 1e-4 exceeds the integrity budget: with no second system to
+    // monitor it the ADD gives no protection level (never a made-up one)
+    let cfg = Config::default();
+    let start = GpsTime::from_calendar(2024, 3, 20, 0, 0, 0.0).unwrap();
+    let s = Study {
+        start,
+        hours: 1.0,
+        step_s: 600.0,
+        grid_deg: 30.0,
+        rate_hz: 1.0,
+        error_correlation_s: cfg.filter.error_correlation_s,
+        solver: cfg.solver,
+        clock: None,
+        frequencies: Frequencies::Dual,
+        ism: Ism::ADD_BASELINE,
+    };
+    let gal = satellites(&[Constellation::Gal24], &start);
+    assert_eq!(snapshot_levels(&s, &gal, 45.0, 7.0, &start), None);
+    let both = satellites(&[Constellation::Gps24, Constellation::Gal24], &start);
+    assert!(snapshot_levels(&s, &both, 45.0, 7.0, &start).is_some());
+}
+
+#[test]
+fn command_refuses_an_unknown_constellation() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_coastnav"))
+        .args(["availability", "--constellations", "gps24,glo24"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("invalid value 'glo24' for '--constellations") && err.contains("gps24, gal24"),
+        "{err}"
+    );
+    let bad_ura = std::process::Command::new(env!("CARGO_BIN_EXE_coastnav"))
+        .args(["availability", "--frequencies", "dual", "--sigma-ura-m", "0"])
+        .output()
+        .unwrap();
+    assert!(!bad_ura.status.success());
+    assert!(
+        String::from_utf8_lossy(&bad_ura.stderr).contains("--sigma-ura-m 0: must be within 0..100 m"),
+        "{}",
+        String::from_utf8_lossy(&bad_ura.stderr)
+    );
+}
+
+#[test]
+fn command_flies_gps_and_galileo_on_two_frequencies() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_coastnav"))
+        .args([
+            "availability",
+            "--constellations",
+            "gps24,gal24",
+            "--frequencies",
+            "dual",
+            "--profile",
+            "lpv-200",
+            "--grid-deg",
+            "45",
+            "--hours",
+            "1",
+            "--step-s",
+            "900",
+            "--oscillator",
+            "csac",
+        ])
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("availability for profile lpv-200 (HAL 40 m, VAL 35 m), GPS+Galileo, dual frequency"),
+        "{err}"
+    );
+    let table = String::from_utf8(out.stdout).unwrap();
+    let rows: Vec<&str> = table.lines().collect();
+    // measured: 100.0% snapshot, 100.0% CSAC-aided over these 40 points x 4 samples
+    assert!(rows[2].starts_with("| snapshot | 100.0% |"), "{table}");
+    assert!(rows[3].starts_with("| clock-aided (csac) | 100.0% |"), "{table}");
+    let svg = std::fs::read_to_string(dir.path().join("availability.svg")).unwrap();
+    assert!(svg.contains("lpv-200 (GPS+Galileo, dual-frequency) availability, snapshot"));
 }

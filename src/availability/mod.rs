@@ -5,6 +5,8 @@
 //! predicted clock variance of the filter running at the receiver rate with the
 //! sample's geometry: computed (a Riccati iteration), not simulated second by second.
 
+pub mod constellation;
+pub mod error_model;
 pub mod text;
 
 use arrayvec::ArrayVec;
@@ -14,15 +16,16 @@ use rayon::prelude::*;
 use coastnav_core::config::SolverConfig;
 use coastnav_core::gnss::constants::C_MPS;
 use coastnav_core::gnss::corrections::KlobucharParams;
-use coastnav_core::gnss::ephemeris::GpsEphemeris;
 use coastnav_core::gnss::geodesy::Lla;
-use coastnav_core::gnss::sat_id::{Gnss, SatId};
 use coastnav_core::gnss::time::GpsTime;
 use coastnav_core::integrity::araim::{clock_row, mhss, satellite_row, AraimRow, MAX_ROWS};
 use coastnav_core::integrity::raim::RaimConfig;
 use coastnav_core::nav::clock::ClockModel;
-use coastnav_core::nav::measurement::{atmosphere, linearise, Prepared, Receiver};
+use coastnav_core::nav::measurement::{atmosphere, linearise, Atmosphere, Prepared, Receiver};
 use coastnav_core::nav::wls::{snapshot_clock_var, ClockVar};
+
+use constellation::Satellite;
+use error_model::{dual_frequency_sigmas, Frequencies, Ism};
 
 /// What the study is asked.
 #[derive(Debug, Clone)]
@@ -37,6 +40,9 @@ pub struct Study {
     pub solver: SolverConfig,
     /// The receiver clock; `None`: snapshot only.
     pub clock: Option<ClockModel>,
+    /// Single frequency: `solver.model`'s sigmas; dual: the ADD's, with `ism`.
+    pub frequencies: Frequencies,
+    pub ism: Ism,
 }
 
 /// One mode's record at a grid point.
@@ -76,12 +82,25 @@ pub struct Point {
 }
 
 /// Run the study over the grid, in parallel over points.
-pub fn run(study: &Study, ephemerides: &[GpsEphemeris]) -> Vec<Point> {
+pub fn run(study: &Study, satellites: &[Satellite]) -> Vec<Point> {
     let table = study.clock.as_ref().map(|m| PriorTable::new(m, 1.0 / study.rate_hz));
     grid(study.grid_deg)
         .into_par_iter()
-        .map(|(lat, lon)| point(study, ephemerides, table.as_ref(), lat, lon))
+        .map(|(lat, lon)| point(study, satellites, table.as_ref(), lat, lon))
         .collect()
+}
+
+/// One snapshot sample's levels at a place and time: (HPL, VPL, available), or
+/// `None` when MHSS has none (too few satellites, an unmonitorable fault).
+pub fn snapshot_levels(
+    study: &Study,
+    satellites: &[Satellite],
+    lat_deg: f64,
+    lon_deg: f64,
+    t: &GpsTime,
+) -> Option<(f64, f64, bool)> {
+    let rx_m = Lla::from_deg(lat_deg, lon_deg, 0.0).to_ecef();
+    Sample::new(study, satellites, rx_m, t).levels(None, &study.solver)
 }
 
 /// Grid points: latitudes -90..=90 and longitudes -180..180 in steps of `deg`.
@@ -93,7 +112,7 @@ pub fn grid(deg: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
-fn point(study: &Study, ephs: &[GpsEphemeris], table: Option<&PriorTable>, lat: f64, lon: f64) -> Point {
+fn point(study: &Study, sats: &[Satellite], table: Option<&PriorTable>, lat: f64, lon: f64) -> Point {
     let rx_m = Lla::from_deg(lat, lon, 0.0).to_ecef();
     let mut p = Point {
         lat_deg: lat,
@@ -104,7 +123,7 @@ fn point(study: &Study, ephs: &[GpsEphemeris], table: Option<&PriorTable>, lat: 
     let samples = (study.hours * 3600.0 / study.step_s).round() as usize;
     for k in 0..samples {
         let t = study.start.add_s(k as f64 * study.step_s);
-        let sample = Sample::new(study, ephs, rx_m, &t);
+        let sample = Sample::new(study, sats, rx_m, &t);
         p.snapshot.add(sample.levels(None, &study.solver));
         if let Some(table) = table {
             // the filter's steady state under its weights; the other two through the
@@ -133,28 +152,31 @@ struct Sample {
 }
 
 impl Sample {
-    fn new(study: &Study, ephs: &[GpsEphemeris], rx_m: nalgebra::Vector3<f64>, t: &GpsTime) -> Self {
+    fn new(study: &Study, sats: &[Satellite], rx_m: nalgebra::Vector3<f64>, t: &GpsTime) -> Self {
         let rx = Receiver::new(rx_m, t);
         let iono = KlobucharParams::FALLBACK_2004;
-        let rows = ephs
+        let rows = sats
             .iter()
-            .filter_map(|e| {
+            .filter_map(|s| {
                 // satellite at transmit time for a nominal 20,000 km range
-                let state = e.state_at_transmit(t, 2.0e7);
+                let state = s.state_at_transmit(t, 2.0e7);
                 let p = Prepared {
-                    sat: SatId::new(Gnss::Gps, e.prn)?,
+                    sat: s.sat,
                     pseudorange_m: (state.pos_ecef_m - rx_m).norm() - C_MPS * state.clock_s,
                     cno_dbhz: 0.0,
                     pr_sigma_m: None,
                     state,
                 };
-                let a = atmosphere(&p, &rx, Some(&iono), &study.solver.model).ok()?;
-                Some(satellite_row(
-                    &linearise(&p, &rx_m, &a),
-                    &rx.enu.rot,
-                    0.0,
-                    &study.solver.araim,
-                ))
+                // the live model: direction, mask, and the single-frequency sigmas
+                let mut a = atmosphere(&p, &rx, Some(&iono), &study.solver.model).ok()?;
+                let mut b_nom_m = study.solver.araim.b_nom_m;
+                if study.frequencies == Frequencies::Dual {
+                    set_dual_frequency(&mut a, &p, &rx, &study.ism);
+                    b_nom_m = study.ism.of(p.sat.gnss()).b_nom_m;
+                }
+                let mut row = satellite_row(&linearise(&p, &rx_m, &a), &rx.enu.rot, 0.0, &study.solver.araim);
+                row.b_nom_m = b_nom_m;
+                Some(row)
             })
             .take(MAX_ROWS - 1)
             .collect();
@@ -187,6 +209,19 @@ impl Sample {
             within_limits(&solver.raim, m.hpl_m, m.vpl_m, m.emt_m, m.sigma_acc_up_m),
         ))
     }
+}
+
+/// The ADD's dual-frequency sigmas in place of the live model's (no ionosphere
+/// term, so no ionospheric field either); the estimate weighs with the integrity
+/// sigma, as the ADD's does.
+fn set_dual_frequency(a: &mut Atmosphere, p: &Prepared, rx: &Receiver, ism: &Ism) {
+    let tropo_sigma_m = rx.tropo.slant(a.el_rad).sigma_m;
+    let (sigma_int_m, sigma_acc_m) = dual_frequency_sigmas(p.sat.gnss(), a.el_rad, tropo_sigma_m, ism);
+    a.sigma_m = sigma_int_m;
+    a.sigma_acc_m = sigma_acc_m;
+    a.sigma_acc_indep_m = sigma_acc_m;
+    a.iono_corr_m = 0.0;
+    a.sigma_w_m = sigma_int_m;
 }
 
 /// Availability of one sample under the configured profile: both levels (or the

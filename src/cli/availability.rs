@@ -8,24 +8,35 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+use coastnav::availability::constellation::{satellites, Constellation};
+use coastnav::availability::error_model::{Frequencies, Ism};
 use coastnav::availability::{self, text, Study};
 use coastnav::config::Config;
 use coastnav_core::gnss::time::parse_gpst;
 use coastnav_core::integrity::profile::Profile;
 use coastnav_core::nav::clock::ClockModel;
 use coastnav_core::nav::oscillator::Oscillator;
-use coastnav_sim::constellation::gps24;
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum Constellation {
-    /// The SPS Performance Standard's 24-slot GPS baseline.
-    Gps24,
-}
 
 #[derive(clap::Args)]
 pub struct AvailabilityArgs {
-    #[arg(long, value_enum, default_value = "gps24")]
-    constellation: Constellation,
+    /// Nominal constellations flown together, comma-separated: gps24 (the SPS
+    /// 24-slot baseline), gal24 (Galileo's 24/3/1 Walker).
+    #[arg(
+        long,
+        alias = "constellation",
+        value_enum,
+        value_delimiter = ',',
+        default_value = "gps24"
+    )]
+    constellations: Vec<Constellation>,
+    /// single: L1/E1 with the configured measurement model (its ionosphere
+    /// overbound); dual: the ARAIM ADD's iono-free L1/L5, E1/E5a error model.
+    #[arg(long, value_enum, default_value = "single")]
+    frequencies: Frequencies,
+    /// Dual frequency: both systems' ISM sigma_URA, m (default the ADD baseline's
+    /// 0.75 m; sigma_URE stays 2/3 of it).
+    #[arg(long, value_name = "M")]
+    sigma_ura_m: Option<f64>,
     /// Grid spacing, degrees of latitude and longitude.
     #[arg(long, default_value_t = 10.0)]
     grid_deg: f64,
@@ -70,8 +81,26 @@ pub fn run(args: AvailabilityArgs) -> anyhow::Result<ExitCode> {
     let start =
         parse_gpst(&args.start).with_context(|| format!("--start {:?}: not YYYY-MM-DDTHH:MM:SS", args.start))?;
     let clock = Oscillator::resolve(&args.oscillator)?.map(|o| ClockModel::from_oscillator(&o));
-    let Constellation::Gps24 = args.constellation;
-    let ephemerides = gps24(&start);
+    let mut ism = Ism::ADD_BASELINE;
+    if let Some(u) = args.sigma_ura_m {
+        if !(u.is_finite() && u > 0.0 && u <= 100.0) {
+            anyhow::bail!("--sigma-ura-m {u}: must be within 0..100 m (0 excluded)");
+        }
+        if args.frequencies != Frequencies::Dual {
+            anyhow::bail!(
+                "--sigma-ura-m is the dual-frequency ISM's; single frequency takes solver.model.error.sigma_ura_m"
+            );
+        }
+        ism = ism.with_ura(u);
+    }
+    // each named once, in the order given
+    let mut constellations: Vec<Constellation> = Vec::new();
+    for c in &args.constellations {
+        if !constellations.contains(c) {
+            constellations.push(*c);
+        }
+    }
+    let sats = satellites(&constellations, &start);
     let study = Study {
         start,
         hours: args.hours,
@@ -81,9 +110,11 @@ pub fn run(args: AvailabilityArgs) -> anyhow::Result<ExitCode> {
         error_correlation_s: cfg.filter.error_correlation_s,
         solver: cfg.solver,
         clock,
+        frequencies: args.frequencies,
+        ism,
     };
     let began = std::time::Instant::now();
-    let points = availability::run(&study, &ephemerides);
+    let points = availability::run(&study, &sats);
     tracing::info!(
         seconds = began.elapsed().as_secs_f64(),
         points = points.len(),
@@ -93,18 +124,37 @@ pub fn run(args: AvailabilityArgs) -> anyhow::Result<ExitCode> {
     let val = limits
         .val_m
         .map_or_else(|| "no VAL".to_string(), |v| format!("VAL {v} m"));
+    let systems = constellation_label(&constellations);
     eprintln!(
-        "availability for profile {} (HAL {} m, {val})",
-        limits.profile, limits.hal_m
+        "availability for profile {} (HAL {} m, {val}), {systems}, {} frequency",
+        limits.profile,
+        limits.hal_m,
+        args.frequencies.as_str()
     );
     print!("{}", text::table(&points, &args.oscillator));
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
         let csv = dir.join("availability.csv");
         text::write_csv(&csv, &points).with_context(|| format!("{}", csv.display()))?;
-        let profile = cfg.solver.raim.profile.as_str();
-        coastnav::plot::map::world_map(&dir.join("availability.svg"), &points, &args.oscillator, profile)?;
+        let title = format!(
+            "{} ({systems}, {}-frequency)",
+            cfg.solver.raim.profile.as_str(),
+            args.frequencies.as_str()
+        );
+        coastnav::plot::map::world_map(&dir.join("availability.svg"), &points, &args.oscillator, &title)?;
         eprintln!("wrote {}", dir.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// "GPS+Galileo" and the like, for the summary and the map's captions.
+fn constellation_label(constellations: &[Constellation]) -> String {
+    let names: Vec<&str> = constellations
+        .iter()
+        .map(|c| match c {
+            Constellation::Gps24 => "GPS",
+            Constellation::Gal24 => "Galileo",
+        })
+        .collect();
+    names.join("+")
 }
