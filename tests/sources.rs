@@ -281,6 +281,30 @@ const M8_FRAMES: [&[u8]; 4] = [
     ],
 ];
 
+/// The signal sets, widest first (X20, F9, single band), hand-computed the same way
+/// (Python: key U4 little-endian, value 1, RAM layer), keys from the u-blox
+/// interface descriptions' CFG-SIGNAL tables.
+const SIGNAL_FRAMES: [&[u8]; 3] = [
+    &[
+        0xb5, 0x62, 0x06, 0x8a, 0x45, 0x00, 0x00, 0x01, 0x00, 0x00, 0x1f, 0x00, 0x31, 0x10, 0x01, 0x01, 0x00, 0x31,
+        0x10, 0x01, 0x03, 0x00, 0x31, 0x10, 0x01, 0x04, 0x00, 0x31, 0x10, 0x01, 0x21, 0x00, 0x31, 0x10, 0x01, 0x07,
+        0x00, 0x31, 0x10, 0x01, 0x09, 0x00, 0x31, 0x10, 0x01, 0x0a, 0x00, 0x31, 0x10, 0x01, 0x22, 0x00, 0x31, 0x10,
+        0x01, 0x0d, 0x00, 0x31, 0x10, 0x01, 0x24, 0x00, 0x31, 0x10, 0x01, 0x12, 0x00, 0x31, 0x10, 0x01, 0x15, 0x00,
+        0x31, 0x10, 0x01, 0x0c, 0x00,
+    ],
+    &[
+        0xb5, 0x62, 0x06, 0x8a, 0x3b, 0x00, 0x00, 0x01, 0x00, 0x00, 0x1f, 0x00, 0x31, 0x10, 0x01, 0x01, 0x00, 0x31,
+        0x10, 0x01, 0x03, 0x00, 0x31, 0x10, 0x01, 0x21, 0x00, 0x31, 0x10, 0x01, 0x07, 0x00, 0x31, 0x10, 0x01, 0x0a,
+        0x00, 0x31, 0x10, 0x01, 0x22, 0x00, 0x31, 0x10, 0x01, 0x0d, 0x00, 0x31, 0x10, 0x01, 0x24, 0x00, 0x31, 0x10,
+        0x01, 0x12, 0x00, 0x31, 0x10, 0x01, 0x15, 0x00, 0x31, 0x10, 0x01, 0x71, 0x0b,
+    ],
+    &[
+        0xb5, 0x62, 0x06, 0x8a, 0x2c, 0x00, 0x00, 0x01, 0x00, 0x00, 0x1f, 0x00, 0x31, 0x10, 0x01, 0x01, 0x00, 0x31,
+        0x10, 0x01, 0x21, 0x00, 0x31, 0x10, 0x01, 0x07, 0x00, 0x31, 0x10, 0x01, 0x22, 0x00, 0x31, 0x10, 0x01, 0x0d,
+        0x00, 0x31, 0x10, 0x01, 0x24, 0x00, 0x31, 0x10, 0x01, 0x12, 0x00, 0x31, 0x10, 0x01, 0x7a, 0xf6,
+    ],
+];
+
 #[test]
 fn setup_messages_are_byte_exact() {
     for (generation, expected) in [(Generation::F9, F9_FRAMES), (Generation::M8, M8_FRAMES)] {
@@ -290,6 +314,12 @@ fn setup_messages_are_byte_exact() {
             assert_eq!(msg.frame, want, "{}", msg.name);
         }
     }
+    let signals = ubx_setup::signal_messages(Generation::F9);
+    assert_eq!(signals.len(), SIGNAL_FRAMES.len());
+    for (msg, want) in signals.iter().zip(SIGNAL_FRAMES) {
+        assert_eq!(msg.frame, want, "{}", msg.name);
+    }
+    assert!(ubx_setup::signal_messages(Generation::M8).is_empty());
     assert_eq!(
         frame(ACK_ACK, &[0x06, 0x8a]),
         [0xb5, 0x62, 0x05, 0x01, 0x02, 0x00, 0x06, 0x8a, 0x98, 0xc1]
@@ -342,17 +372,77 @@ async fn fake_receiver(master: TTYPort, answer: impl Fn(&[u8]) -> Answer, frames
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn setup_succeeds_when_every_message_is_acked() {
     let (master, _slave, path) = pty();
-    let fake = tokio::spawn(fake_receiver(master, |_| Answer::Ack, 4));
+    let fake = tokio::spawn(fake_receiver(master, |_| Answer::Ack, 5));
     let mut port = SerialStream::open(&path, 115_200).unwrap();
     let mut passthrough = Vec::new();
     let report = ubx_setup::setup(&mut port, Generation::F9, 1000, &mut passthrough)
         .await
         .unwrap();
     assert_eq!(report.generation, Generation::F9);
-    assert_eq!(report.acked.len(), 4);
-    let (_master, written, _) = fake.await.unwrap();
+    // the four messages, then the widest signal set, taken at once
+    assert_eq!(report.acked.len(), 5);
+    assert!(report.acked[4].ends_with("(X20)"), "{:?}", report.acked);
+    assert!(report.declined.is_empty());
+    let (_master, written, received) = fake.await.unwrap();
+    assert_eq!(received[4], SIGNAL_FRAMES[0]);
     // Everything the receiver said meanwhile is kept, in order, for the engine.
     assert_eq!(passthrough, written);
+}
+
+/// A receiver that NAKs every signal set naming a key in `lacks` (the 4-byte
+/// little-endian key ID inside the frame), ACKs everything else.
+fn lacking(lacks: &'static [[u8; 4]]) -> impl Fn(&[u8]) -> Answer {
+    move |f: &[u8]| {
+        if lacks.iter().any(|k| f.windows(4).any(|w| w == k)) {
+            Answer::Nak
+        } else {
+            Answer::Ack
+        }
+    }
+}
+
+/// CFG-SIGNAL-GPS_L5_ENA and CFG-SIGNAL-GPS_L2C_ENA, as they appear in a frame.
+const L5_KEY: [u8; 4] = [0x04, 0x00, 0x31, 0x10];
+const L2C_KEY: [u8; 4] = [0x03, 0x00, 0x31, 0x10];
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn setup_takes_the_widest_signal_set_the_receiver_has() {
+    // an F9P (no L5): refuses the X20 set, takes the F9 one
+    let (master, _slave, path) = pty();
+    let fake = tokio::spawn(fake_receiver(master, lacking(&[L5_KEY]), 6));
+    let mut port = SerialStream::open(&path, 115_200).unwrap();
+    let report = ubx_setup::setup(&mut port, Generation::F9, 1000, &mut Vec::new())
+        .await
+        .unwrap();
+    let (_, _, received) = fake.await.unwrap();
+    assert_eq!(received[4..], SIGNAL_FRAMES[..2]);
+    assert_eq!(report.acked.len(), 5);
+    assert!(report.acked[4].ends_with("(F9)"), "{:?}", report.acked);
+    assert_eq!(report.declined.len(), 1);
+    assert!(report.declined[0].ends_with("(X20)"));
+
+    // an M10 (one band): refuses both dual-band sets, takes the single-band one
+    let (master, _slave, path) = pty();
+    let fake = tokio::spawn(fake_receiver(master, lacking(&[L5_KEY, L2C_KEY]), 7));
+    let mut port = SerialStream::open(&path, 115_200).unwrap();
+    let report = ubx_setup::setup(&mut port, Generation::F9, 1000, &mut Vec::new())
+        .await
+        .unwrap();
+    let (_, _, received) = fake.await.unwrap();
+    assert_eq!(received[4..], SIGNAL_FRAMES);
+    assert!(report.acked[4].ends_with("(single band)"), "{:?}", report.acked);
+    assert_eq!(report.declined.len(), 2);
+
+    // one that takes no signal set at all: set up still, with its own signals
+    let (master, _slave, path) = pty();
+    let fake = tokio::spawn(fake_receiver(master, lacking(&[[0x1f, 0x00, 0x31, 0x10]]), 7));
+    let mut port = SerialStream::open(&path, 115_200).unwrap();
+    let report = ubx_setup::setup(&mut port, Generation::F9, 1000, &mut Vec::new())
+        .await
+        .unwrap();
+    fake.await.unwrap();
+    assert_eq!(report.acked.len(), 4);
+    assert_eq!(report.declined.len(), 3);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -423,10 +513,11 @@ async fn setup_falls_back_to_m8_messages_when_valset_is_refused() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn serial_source_sets_up_the_receiver_and_forwards_every_byte() {
     let (master, _slave, path) = pty();
-    let fake = tokio::spawn(fake_receiver(master, |_| Answer::Ack, 4));
+    let fake = tokio::spawn(fake_receiver(master, |_| Answer::Ack, 5));
     let mut src = Source::serial(path, Some((SetupMode::Auto, 1000)), quick(5.0));
     let (mut port, mut written, received) = fake.await.unwrap();
-    assert_eq!(received, F9_FRAMES);
+    assert_eq!(received[..4], F9_FRAMES);
+    assert_eq!(received[4], SIGNAL_FRAMES[0]);
     assert!(src.up().await.contains("receiver set up (F9"));
     port.write_all(b"after set-up").await.unwrap();
     written.extend(b"after set-up");

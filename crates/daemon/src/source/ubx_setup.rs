@@ -1,5 +1,7 @@
 //! u-blox receiver set-up: enable the messages the engine needs (RXM-RAWX,
-//! RXM-SFRBX, NAV-PVT) at a measurement rate, each message confirmed by UBX-ACK.
+//! RXM-SFRBX, NAV-PVT) at a measurement rate, each message confirmed by UBX-ACK;
+//! on F9-generation receivers also the constellations and signals the engine
+//! uses ([`signal_messages`]), the widest set the receiver accepts.
 //!
 //! Sans-IO core ([`messages`], [`AckScanner`]) and one async driver ([`setup`])
 //! over any byte stream (a serial port, or a TCP link to ser2net). Only the RAM
@@ -22,6 +24,8 @@ use ublox::proto23::{PacketRef, Proto23};
 use ublox::rxm_rawx::RxmRawx;
 use ublox::rxm_sfrbx::RxmSfrbx;
 use ublox::{Parser, UbxPacket, UbxPacketMeta};
+
+use coastnav_core::ubx::frame;
 
 /// "ACK Message is sent as soon as possible but at least within one second"
 /// (u-blox ZED-F9P Interface Description UBX-18010854, UBX-ACK-ACK / UBX-ACK-NAK).
@@ -67,6 +71,9 @@ pub struct SetupReport {
     pub generation: Generation,
     /// Names of the acknowledged messages, in the order sent.
     pub acked: Vec<&'static str>,
+    /// Signal sets the receiver refused (UBX-ACK-NAK: signals it does not have),
+    /// widest first; all of them refused, it keeps its own signal configuration.
+    pub declined: Vec<&'static str>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -121,6 +128,115 @@ pub fn messages(generation: Generation, rate_ms: u16) -> Vec<ConfigMessage> {
             cfg_msg::<NavPvt>("CFG-MSG UBX-NAV-PVT"),
             cfg_rate(rate_ms),
         ],
+    }
+}
+
+/// CFG-SIGNAL-* keys, type L (one byte, 1 = enabled), from the u-blox interface
+/// descriptions (ZED-F9P UBX-18010854 and ZED-X20P UBX-23006991, CFG-SIGNAL);
+/// the F9 ones as the `ublox` crate's table has them, the L5 / E5a ones (X20 and
+/// the L5 variants only) as SparkFun's `u-blox_config_keys.h` transcribes them.
+mod signal_key {
+    pub const GPS_ENA: u32 = 0x1031_001f;
+    pub const GPS_L1CA_ENA: u32 = 0x1031_0001;
+    pub const GPS_L2C_ENA: u32 = 0x1031_0003;
+    pub const GPS_L5_ENA: u32 = 0x1031_0004;
+    pub const GAL_ENA: u32 = 0x1031_0021;
+    pub const GAL_E1_ENA: u32 = 0x1031_0007;
+    pub const GAL_E5A_ENA: u32 = 0x1031_0009;
+    pub const GAL_E5B_ENA: u32 = 0x1031_000a;
+    pub const BDS_ENA: u32 = 0x1031_0022;
+    /// B1I.
+    pub const BDS_B1_ENA: u32 = 0x1031_000d;
+    pub const QZSS_ENA: u32 = 0x1031_0024;
+    pub const QZSS_L1CA_ENA: u32 = 0x1031_0012;
+    pub const QZSS_L2C_ENA: u32 = 0x1031_0015;
+}
+
+/// The signal sets the engine can use, widest first: each receiver family's
+/// bands (issue 17: X20 L1/L2/L5 and E1/E5a/E5b; F9 L1/L2 and E1/E5b; one band
+/// for M10 and the other single-band parts), with BeiDou B1I and QZSS L1C/A (+L2C)
+/// beside. Only enables: GLONASS and the signals not named are left as the
+/// receiver has them. A receiver NAKs a set naming a signal it lacks, so the
+/// first set it acknowledges is its widest (F9: changing signals restarts the
+/// GNSS subsystem, a second or so without measurements).
+const SIGNAL_SETS: [(&str, &[u32]); 3] = {
+    use signal_key::*;
+    [
+        (
+            "CFG-VALSET CFG-SIGNAL GPS L1/L2/L5, Galileo E1/E5a/E5b, BeiDou B1I, QZSS L1/L2 (X20)",
+            &[
+                GPS_ENA,
+                GPS_L1CA_ENA,
+                GPS_L2C_ENA,
+                GPS_L5_ENA,
+                GAL_ENA,
+                GAL_E1_ENA,
+                GAL_E5A_ENA,
+                GAL_E5B_ENA,
+                BDS_ENA,
+                BDS_B1_ENA,
+                QZSS_ENA,
+                QZSS_L1CA_ENA,
+                QZSS_L2C_ENA,
+            ],
+        ),
+        (
+            "CFG-VALSET CFG-SIGNAL GPS L1/L2, Galileo E1/E5b, BeiDou B1I, QZSS L1/L2 (F9)",
+            &[
+                GPS_ENA,
+                GPS_L1CA_ENA,
+                GPS_L2C_ENA,
+                GAL_ENA,
+                GAL_E1_ENA,
+                GAL_E5B_ENA,
+                BDS_ENA,
+                BDS_B1_ENA,
+                QZSS_ENA,
+                QZSS_L1CA_ENA,
+                QZSS_L2C_ENA,
+            ],
+        ),
+        (
+            "CFG-VALSET CFG-SIGNAL GPS L1, Galileo E1, BeiDou B1I, QZSS L1 (single band)",
+            &[
+                GPS_ENA,
+                GPS_L1CA_ENA,
+                GAL_ENA,
+                GAL_E1_ENA,
+                BDS_ENA,
+                BDS_B1_ENA,
+                QZSS_ENA,
+                QZSS_L1CA_ENA,
+            ],
+        ),
+    ]
+};
+
+/// The signal-set alternatives for `generation`, widest first (M8: none, its
+/// CFG-GNSS is another message and its one band is all it has).
+pub fn signal_messages(generation: Generation) -> Vec<ConfigMessage> {
+    match generation {
+        Generation::F9 => SIGNAL_SETS
+            .iter()
+            .map(|(name, keys)| valset_enable(name, keys))
+            .collect(),
+        Generation::M8 => Vec::new(),
+    }
+}
+
+/// A RAM-layer CFG-VALSET setting each one-byte key to 1 (payload: version 0,
+/// layers, two reserved bytes, then key (U4, little-endian) and value pairs).
+fn valset_enable(name: &'static str, keys: &[u32]) -> ConfigMessage {
+    let mut payload = vec![0u8, CfgLayerSet::RAM.bits(), 0, 0];
+    for key in keys {
+        payload.extend_from_slice(&key.to_le_bytes());
+        payload.push(1);
+    }
+    ConfigMessage {
+        name,
+        class: CfgValSet::CLASS,
+        id: CfgValSet::ID,
+        frame: frame((CfgValSet::CLASS, CfgValSet::ID), &payload),
     }
 }
 
@@ -234,16 +350,49 @@ where
     let mut scanner = AckScanner::new();
     let mut acked = Vec::new();
     for msg in messages(generation, rate_ms) {
-        let io = |source| SetupError::Io {
-            message: msg.name,
-            source,
-        };
-        stream.write_all(&msg.frame).await.map_err(io)?;
-        stream.flush().await.map_err(io)?;
-        wait_ack(stream, &mut scanner, &msg, passthrough).await?;
+        send_and_wait(stream, &mut scanner, &msg, passthrough).await?;
         acked.push(msg.name);
     }
-    Ok(SetupReport { generation, acked })
+    let mut declined = Vec::new();
+    for msg in signal_messages(generation) {
+        match send_and_wait(stream, &mut scanner, &msg, passthrough).await {
+            Ok(()) => {
+                acked.push(msg.name);
+                break;
+            }
+            Err(SetupError::Nak { message }) => declined.push(message),
+            Err(e) => return Err(e),
+        }
+    }
+    if !declined.is_empty() && declined.len() == SIGNAL_SETS.len() {
+        tracing::warn!(
+            "receiver refused every signal set; it keeps its own: {}",
+            declined.join("; ")
+        );
+    }
+    Ok(SetupReport {
+        generation,
+        acked,
+        declined,
+    })
+}
+
+async fn send_and_wait<S>(
+    stream: &mut S,
+    scanner: &mut AckScanner,
+    msg: &ConfigMessage,
+    passthrough: &mut Vec<u8>,
+) -> Result<(), SetupError>
+where
+    S: AsyncRead + AsyncWrite + Unpin,
+{
+    let io = |source| SetupError::Io {
+        message: msg.name,
+        source,
+    };
+    stream.write_all(&msg.frame).await.map_err(io)?;
+    stream.flush().await.map_err(io)?;
+    wait_ack(stream, scanner, msg, passthrough).await
 }
 
 /// The set-up `mode` asks for: [`setup_any`] or [`setup`] of one generation.
@@ -325,7 +474,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
-    use coastnav_core::ubx::{frame, ACK_ACK, ACK_NAK, NAV_PVT};
+    use coastnav_core::ubx::{ACK_ACK, ACK_NAK, NAV_PVT};
 
     #[test]
     fn ack_scanner_finds_acks_across_chunks_and_noise() {
@@ -354,7 +503,7 @@ mod tests {
     #[test]
     fn every_message_is_a_valid_frame() {
         for generation in [Generation::M8, Generation::F9] {
-            for msg in messages(generation, 200) {
+            for msg in messages(generation, 200).into_iter().chain(signal_messages(generation)) {
                 let payload = &msg.frame[6..msg.frame.len() - 2];
                 assert_eq!(frame((msg.class, msg.id), payload), msg.frame, "{}", msg.name);
             }
