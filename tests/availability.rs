@@ -312,3 +312,47 @@ fn command_flies_gps_and_galileo_on_two_frequencies() {
     let svg = std::fs::read_to_string(dir.path().join("availability.svg")).unwrap();
     assert!(svg.contains("lpv-200 (GPS+Galileo, dual-frequency) availability, snapshot"));
 }
+
+#[test]
+fn gps_and_galileo_on_two_frequencies_reach_lpv_200() {
+    // the README's study on a coarse grid: 30 deg, 24 h at 600 s, CSAC
+    let cfg = Config::parse("[solver.raim]\nprofile = \"lpv-200\"\n").unwrap();
+    let start = GpsTime::from_calendar(2024, 3, 20, 0, 0, 0.0).unwrap();
+    let study = Study {
+        start,
+        hours: 24.0,
+        step_s: 600.0,
+        grid_deg: 30.0,
+        rate_hz: 1.0,
+        error_correlation_s: cfg.filter.error_correlation_s,
+        solver: cfg.solver,
+        clock: Some(ClockModel::from_oscillator(&Oscillator::preset("csac").unwrap())),
+        frequencies: Frequencies::Dual,
+        ism: Ism::ADD_BASELINE,
+    };
+    let coverage = |points: &[coastnav::availability::Point], aided: bool| {
+        area_mean(points, |p| {
+            let t = if aided { p.aided } else { p.snapshot };
+            f64::from(u8::from(t.fraction() >= 0.995))
+        })
+    };
+    let gps = run(&study, &gps_only(&study));
+    let both = run(
+        &study,
+        &satellites(&[Constellation::Gps24, Constellation::Gal24], &start),
+    );
+    let (gps_snap, gps_aided) = (coverage(&gps, false), coverage(&gps, true));
+    let (both_snap, both_aided) = (coverage(&both, false), coverage(&both, true));
+    eprintln!(
+        "LPV-200 coverage at 99.5%: GPS dual {:.1}% / {:.1}% (snapshot / CSAC), GPS+Galileo dual {:.1}% / {:.1}%",
+        100.0 * gps_snap,
+        100.0 * gps_aided,
+        100.0 * both_snap,
+        100.0 * both_aided
+    );
+    // measured: GPS 0.0% / 0.0%, GPS+Galileo 94.2% / 100.0% (the README's 10 deg
+    // run at 300 s: 0.0 / 2.5% and 95.5 / 100.0%)
+    assert!(gps_snap < 0.05 && gps_aided < 0.1, "GPS {gps_snap} / {gps_aided}");
+    assert!((0.85..0.99).contains(&both_snap), "GPS+Galileo snapshot {both_snap}");
+    assert!(both_aided > 0.995, "GPS+Galileo CSAC-aided {both_aided}");
+}
