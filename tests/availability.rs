@@ -271,6 +271,17 @@ fn command_refuses_an_unknown_constellation() {
         "{}",
         String::from_utf8_lossy(&bad_ura.stderr)
     );
+    // the ISM is the dual-frequency model's: single frequency has its own key
+    let single = std::process::Command::new(env!("CARGO_BIN_EXE_coastnav"))
+        .args(["availability", "--sigma-ura-m", "1"])
+        .output()
+        .unwrap();
+    assert!(!single.status.success());
+    assert!(
+        String::from_utf8_lossy(&single.stderr).contains("single frequency takes solver.model.error.sigma_ura_m"),
+        "{}",
+        String::from_utf8_lossy(&single.stderr)
+    );
 }
 
 #[test]
