@@ -6,9 +6,10 @@
 use coastnav::availability::constellation::{
     gal24, gal24_period_s, satellites, Constellation, GAL24_INCLINATION_DEG, GAL24_SEMI_MAJOR_AXIS_M,
 };
-use coastnav::availability::error_model::{Frequencies, Ism};
+use coastnav::availability::error_model::{dual_frequency_sigmas, Frequencies, Ism};
 use coastnav::availability::{area_mean, run, snapshot_levels, Study};
 use coastnav::config::Config;
+use coastnav_core::gnss::corrections::MopsZenith;
 use coastnav_core::gnss::geodesy::Lla;
 use coastnav_core::gnss::sat_id::Gnss;
 use coastnav_core::gnss::time::GpsTime;
@@ -366,4 +367,45 @@ fn gps_and_galileo_on_two_frequencies_reach_lpv_200() {
     assert!(gps_snap < 0.05 && gps_aided < 0.1, "GPS {gps_snap} / {gps_aided}");
     assert!((0.85..0.99).contains(&both_snap), "GPS+Galileo snapshot {both_snap}");
     assert!(both_aided > 0.995, "GPS+Galileo CSAC-aided {both_aided}");
+}
+
+#[test]
+fn dual_frequency_model_reproduces_the_published_example() {
+    // EU-US WG-C ARAIM TSG, Milestone 3 Report (2016), Annex A.IX numerical
+    // example, eqs (60)-(65): the geometry rows [east north up] (G = -line of
+    // sight; row 3's up sign as its own sigma_v,acc requires, -0.7477) and the
+    // printed diagonals of C_int and C_acc, m^2, with sigma_URA 0.75 m, sigma_URE
+    // 0.50 m (the ISM of the ADD baseline). The example applies the GPS L1/L5
+    // airborne model to all ten rows, so GPS's is checked on all ten.
+    let rows: [([f64; 3], f64, f64); 10] = [
+        ([0.0225, 0.9951, -0.0966], 3.8865, 3.5740),
+        ([0.6750, -0.6900, -0.2612], 1.4377, 1.1252),
+        ([0.0723, -0.6601, -0.7477], 0.8604, 0.5479),
+        ([-0.9398, 0.2553, -0.2269], 1.6383, 1.3258),
+        ([-0.5907, -0.7539, -0.2877], 1.3229, 1.0104),
+        ([-0.3236, -0.0354, -0.9455], 0.8434, 0.5309),
+        ([-0.6748, 0.4356, -0.5957], 0.8963, 0.5838),
+        ([0.0938, -0.7004, -0.7075], 0.8669, 0.5544),
+        ([0.5571, 0.3088, -0.7709], 0.8573, 0.5448),
+        ([0.6622, 0.6958, -0.2780], 1.3616, 1.0491),
+    ];
+    // the troposphere's residual sigma depends on elevation alone (MOPS 0.12 m x m(el))
+    let tropo = MopsZenith::new(0.8, 0.0, 80.0);
+    for (g, c_int, c_acc) in rows {
+        let el = (-g[2]).atan2(g[0].hypot(g[1]));
+        let (int, acc) = dual_frequency_sigmas(Gnss::Gps, el, tropo.slant(el).sigma_m, &Ism::ADD_BASELINE);
+        // the report prints four decimals
+        assert!(
+            (int * int - c_int).abs() < 1e-4,
+            "el {:.2}: C_int {} vs {c_int}",
+            el.to_degrees(),
+            int * int
+        );
+        assert!(
+            (acc * acc - c_acc).abs() < 1e-4,
+            "el {:.2}: C_acc {} vs {c_acc}",
+            el.to_degrees(),
+            acc * acc
+        );
+    }
 }

@@ -4,12 +4,13 @@
 //! sigma_URA / sigma_URE / b_nom, the MOPS troposphere, the airborne noise and
 //! multipath scaled for the combination, no ionosphere term.
 //!
-//! Sources: EU-US WG-C ARAIM Technical Subgroup, Milestone 2 (2015) and 3 (2016)
-//! reports and the ARAIM Airborne Algorithm Description Document (ADD) v3.1
+//! Sources: EU-US WG-C ARAIM Technical Subgroup, Milestone 3 report (2016,
+//! Annex A) and Reference Airborne Algorithm Description Document (ADD) v3.1
 //! (2019); Blanch et al., "Baseline Advanced RAIM User Algorithm and Possible
-//! Improvements", IEEE TAES 51(1), 2015 (its eq. 57 and Table A.I below), whose
-//! worked example (Blanch et al., ION GNSS 2012, appendix J) takes the ISM values
-//! used here.
+//! Improvements", IEEE TAES 51(1), 2015 (its eq. 57 and Table A.I below). The
+//! GPS model and the ISM here reproduce the C_int / C_acc diagonals of the
+//! Milestone 3 numerical example (Annex A.IX) to its four printed decimals
+//! (tests/availability.rs).
 
 use coastnav_core::gnss::constants::L1_HZ;
 use coastnav_core::gnss::sat_id::Gnss;
@@ -58,10 +59,10 @@ pub struct Ism {
 
 impl Ism {
     /// The ADD baseline for both systems: sigma_URA 0.75 m, sigma_URE 0.5 m (2/3
-    /// of it, the ADD's ratio), b_nom 0.5 m: the ISM of the ADD's worked example
-    /// (Blanch et al., ION GNSS 2012, appendix J) and of the GPS III / Galileo
-    /// availability studies that cite it. The studies' more conservative case,
-    /// sigma_URA 1 m, is [`Ism::with_ura`] (`--sigma-ura-m 1`).
+    /// of it, the ADD's ratio), b_nom 0.5 m: the ISM of the WG-C numerical
+    /// examples for LPV-200 (ADD v3.1 Appendix D; Milestone 3 Annex A.IX; Blanch
+    /// et al., ION GNSS 2012, appendix J), with their P_sat 1e-5. The studies'
+    /// more conservative sigma_URA 1 m is [`Ism::with_ura`] (`--sigma-ura-m 1`).
     pub const ADD_BASELINE: Ism = Ism {
         gps: NominalErrors {
             sigma_ura_m: 0.75,
