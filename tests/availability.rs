@@ -272,6 +272,44 @@ fn command_refuses_an_unknown_constellation() {
         "{}",
         String::from_utf8_lossy(&bad_ura.stderr)
     );
+    // a grid that would not fit in memory, a step that would never end
+    for (args, want) in [
+        (
+            ["--grid-deg", "1e-9"],
+            "--grid-deg 0.000000001: must be within 0.1..90 degrees",
+        ),
+        (["--step-s", "1e-9"], "samples a point: at most 1.06e6"),
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_coastnav"))
+            .arg("availability")
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(want) && !err.contains("panicked"), "{err}");
+    }
+    // Galileo alone: said why, and no made-up levels
+    let gal = std::process::Command::new(env!("CARGO_BIN_EXE_coastnav"))
+        .args([
+            "availability",
+            "--constellations",
+            "gal24",
+            "--frequencies",
+            "dual",
+            "--grid-deg",
+            "45",
+            "--hours",
+            "1",
+            "--oscillator",
+            "none",
+        ])
+        .output()
+        .unwrap();
+    assert!(gal.status.success());
+    assert!(String::from_utf8_lossy(&gal.stderr).contains("Galileo's constellation fault"));
+    let table = String::from_utf8_lossy(&gal.stdout);
+    assert!(table.contains("| snapshot | 0.0% | 0.0% | 0.0% | - / - |"), "{table}");
     // the ISM is the dual-frequency model's: single frequency has its own key
     let single = std::process::Command::new(env!("CARGO_BIN_EXE_coastnav"))
         .args(["availability", "--sigma-ura-m", "1"])

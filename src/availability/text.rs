@@ -11,14 +11,12 @@ pub fn table(points: &[Point], oscillator: &str) -> String {
     );
     s.push_str("|---|---|---|---|---|\n");
     let row = |label: &str, tally: &dyn Fn(&Point) -> Tally| {
-        let mean_pl = |f: &dyn Fn(&Tally) -> f64| area_mean(points, |p| f(&tally(p)));
         format!(
-            "| {label} | {:.1}% | {:.1}% | {:.1}% | {:.1} / {:.1} |\n",
+            "| {label} | {:.1}% | {:.1}% | {:.1}% | {} |\n",
             100.0 * area_mean(points, |p| tally(p).fraction()),
             100.0 * area_mean(points, |p| f64::from(u8::from(tally(p).fraction() >= 0.995))),
             100.0 * area_mean(points, |p| f64::from(u8::from(tally(p).fraction() >= 0.999))),
-            mean_pl(&|t| t.hpl_sum_m / t.with_pl.max(1) as f64),
-            mean_pl(&|t| t.vpl_sum_m / t.with_pl.max(1) as f64),
+            mean_levels(points, tally),
         )
     };
     s.push_str(&row("snapshot", &|p| p.snapshot));
@@ -26,6 +24,18 @@ pub fn table(points: &[Point], oscillator: &str) -> String {
         s.push_str(&row(&format!("clock-aided ({oscillator})"), &|p| p.aided));
     }
     s
+}
+
+/// "HPL / VPL": the area mean, over the points with levels, of each point's mean
+/// levels; "- / -" when no sample anywhere had levels (a point without any is
+/// left out rather than counted as 0 m).
+fn mean_levels(points: &[Point], tally: &dyn Fn(&Point) -> Tally) -> String {
+    let with: Vec<Point> = points.iter().filter(|p| tally(p).with_pl > 0).copied().collect();
+    if with.is_empty() {
+        return "- / -".into();
+    }
+    let mean = |f: &dyn Fn(&Tally) -> f64| area_mean(&with, |p| f(&tally(p)) / tally(p).with_pl as f64);
+    format!("{:.1} / {:.1}", mean(&|t| t.hpl_sum_m), mean(&|t| t.vpl_sum_m))
 }
 
 pub fn write_csv(path: &Path, points: &[Point]) -> std::io::Result<()> {

@@ -17,6 +17,14 @@ use coastnav_core::integrity::profile::Profile;
 use coastnav_core::nav::clock::ClockModel;
 use coastnav_core::nav::oscillator::Oscillator;
 
+/// Finest grid: 0.1 deg is 6.5 million points, a day's run at 300 s of the
+/// order of hours; below it the grid would not fit in memory.
+const MIN_GRID_DEG: f64 = 0.1;
+/// Samples a point at most: a year at 30 s.
+const MAX_SAMPLES: f64 = 1.06e6;
+/// u-blox receivers measure at 25 Hz at most (X20: 25 Hz RAWX).
+const MAX_RATE_HZ: f64 = 100.0;
+
 #[derive(clap::Args)]
 pub struct AvailabilityArgs {
     /// Nominal constellations flown together, comma-separated: gps24 (the SPS
@@ -78,6 +86,23 @@ pub fn run(args: AvailabilityArgs) -> anyhow::Result<ExitCode> {
     if !(positive(args.grid_deg) && positive(args.hours) && positive(args.step_s) && positive(args.rate_hz)) {
         anyhow::bail!("--grid-deg, --hours, --step-s and --rate-hz must be positive");
     }
+    if !(MIN_GRID_DEG..=90.0).contains(&args.grid_deg) {
+        anyhow::bail!(
+            "--grid-deg {}: must be within {MIN_GRID_DEG}..90 degrees",
+            args.grid_deg
+        );
+    }
+    let samples = args.hours * 3600.0 / args.step_s;
+    if samples > MAX_SAMPLES {
+        anyhow::bail!(
+            "--hours {} at --step-s {} is {samples:.3e} samples a point: at most {MAX_SAMPLES:e}",
+            args.hours,
+            args.step_s
+        );
+    }
+    if args.rate_hz > MAX_RATE_HZ {
+        anyhow::bail!("--rate-hz {}: at most {MAX_RATE_HZ} Hz", args.rate_hz);
+    }
     let start =
         parse_gpst(&args.start).with_context(|| format!("--start {:?}: not YYYY-MM-DDTHH:MM:SS", args.start))?;
     let clock = Oscillator::resolve(&args.oscillator)?.map(|o| ClockModel::from_oscillator(&o));
@@ -101,6 +126,15 @@ pub fn run(args: AvailabilityArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let sats = satellites(&constellations, &start);
+    let araim = &cfg.solver.araim;
+    if !constellations.contains(&Constellation::Gps24) && araim.p_const_galileo >= araim.p_hmi_vert + araim.p_hmi_hor {
+        // the ADD leaves a constellation fault nothing monitors in P_not_monitored
+        eprintln!(
+            "note: without GPS beside it Galileo's constellation fault (solver.araim.p_const_galileo {:e}) \
+             is not monitored; above the integrity budget, no sample has protection levels",
+            araim.p_const_galileo
+        );
+    }
     let study = Study {
         start,
         hours: args.hours,
