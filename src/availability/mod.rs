@@ -1,7 +1,9 @@
 //! The availability study of the paper (GEAS-style): over a worldwide grid and a
 //! day, sampled every `step_s`, the fraction of time the protection levels are
-//! within the alert limits, snapshot vs clock-aided. Each sample uses the live
-//! path's measurement model and MHSS; the clock prior is the steady-state
+//! within the alert limits, snapshot vs clock-aided, for one or more nominal
+//! constellations ([`constellation`]). Each sample uses the live path's
+//! measurement model (single frequency) or the ARAIM ADD's dual-frequency one
+//! ([`error_model`]) and the live MHSS; the clock prior is the steady-state
 //! predicted clock variance of the filter running at the receiver rate with the
 //! sample's geometry: computed (a Riccati iteration), not simulated second by second.
 
