@@ -147,6 +147,7 @@ impl Sample {
                     cno_dbhz: 0.0,
                     pr_sigma_m: None,
                     state,
+                    iono_free: None,
                 };
                 let a = atmosphere(&p, &rx, Some(&iono), &study.solver.model).ok()?;
                 Some(satellite_row(

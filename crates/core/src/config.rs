@@ -10,6 +10,7 @@ pub use crate::check::{ConfigError, Keys};
 use crate::gnss::sat_id::{Gnss, GnssSet};
 use crate::integrity::araim::AraimConfig;
 use crate::integrity::raim::RaimConfig;
+use crate::nav::iono_free::Frequencies;
 use crate::nav::measurement::ModelConfig;
 use crate::nav::wls::WlsConfig;
 
@@ -23,6 +24,10 @@ pub struct SolverConfig {
     /// The systems whose satellites are solved with (`["gps", "galileo"]`); the
     /// others are reported, unused.
     pub constellations: GnssSet,
+    /// `"single"` (L1 C/A, E1 with the broadcast ionosphere) or `"dual"` (the
+    /// iono-free combination where a satellite has its second signal; an unknown
+    /// name is refused when the section is read, the key and value named).
+    pub frequencies: Frequencies,
     pub model: ModelConfig,
     /// Fixes with a larger GDOP are refused (RTKLIB's `MAXGDOP`: 30).
     pub max_gdop: f64,
@@ -46,6 +51,7 @@ impl Default for SolverConfig {
     fn default() -> Self {
         SolverConfig {
             constellations: SOLVED,
+            frequencies: Frequencies::Single,
             model: ModelConfig::default(),
             max_gdop: 30.0,
             smoothing_window_s: 100.0,

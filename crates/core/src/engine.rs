@@ -9,10 +9,12 @@ use crate::exclusion::{detect_and_exclude, normalised_prediction_residual, Check
 use crate::gnss::constants::C_MPS;
 use crate::gnss::ephemeris::NavStore;
 use crate::gnss::sat_id::SatId;
+use crate::gnss::signal::Signal;
 use crate::gnss::time::GpsTime;
 use crate::integrity::raim::{raim, Integrity, RaimTables, Suspect};
 use crate::nav::clock::ClockModel;
 use crate::nav::filter::{ClockFilter, ClockState, DriftMeasurement, FilterConfig, Prediction, MS_M};
+use crate::nav::iono_free::{self, Combined, Frequencies};
 use crate::nav::measurement::{atmosphere, linearise, prepare, sagnac_range_m, Prepared, Unused};
 use crate::nav::noise::NoiseScale;
 use crate::nav::oscillator::{Oscillator, OscillatorError};
@@ -34,6 +36,9 @@ pub struct SatReport {
     pub tropo_m: Option<f64>,
     /// `None` when used.
     pub unused: Option<Unused>,
+    /// The signal or iono-free pair measured with (`"L1CA"`, `"E1+E5b"`), said
+    /// when `solver.frequencies` is dual.
+    pub signal: Option<&'static str>,
 }
 
 /// How the epoch's fix was made.
@@ -207,17 +212,26 @@ impl Engine {
 
     pub fn step(&mut self, raw: &EpochObs, nav: &NavStore) -> EpochOutcome {
         let mut obs = raw.clone();
-        self.smoother.apply(&mut obs);
+        let combined = match self.cfg.frequencies {
+            Frequencies::Dual => iono_free::combine_epoch(&mut obs),
+            Frequencies::Single => ArrayVec::new(),
+        };
+        let seconds: ArrayVec<Option<Signal>, MAX_SV> = combined.iter().map(|c| c.map(|c| c.pair.second)).collect();
+        self.smoother.apply_signals(&mut obs, &seconds);
         let obs = &obs;
         let mut prepared: ArrayVec<Prepared, MAX_SV> = ArrayVec::new();
         let mut held: ArrayVec<Prepared, MAX_SV> = ArrayVec::new();
         let mut rejected = Rejections::new();
-        for o in &obs.sats {
+        for (i, o) in obs.sats.iter().enumerate() {
             if !self.cfg.constellations.contains(o.sat.gnss()) {
                 rejected.push((o.sat, Unused::NotEnabled));
                 continue;
             }
-            match prepare(o, &obs.time, nav) {
+            let one = match combined.get(i).copied().flatten() {
+                Some(c) => iono_free::prepare_combined(o, &c, &obs.time, nav),
+                None => prepare(o, &obs.time, nav),
+            };
+            match one {
                 Ok(p) if self.held_out.contains(p.sat) => {
                     held.push(p);
                     rejected.push((p.sat, Unused::Excluded));
@@ -302,7 +316,7 @@ impl Engine {
             time: obs.time,
             leap_s: obs.leap_s,
             mode: solved.mode,
-            sats: report(obs, &prepared, &held, &fix, &rejected),
+            sats: report(obs, &prepared, &held, &fix, &rejected, self.signals(obs, &combined)),
             velocity,
             fix,
             clock,
@@ -311,6 +325,20 @@ impl Engine {
             held_out: self.held_out.sats().collect(),
             integrity_snapshot: solved.side.filter(|_| self.cfg.raim.snapshot_beside),
         }
+    }
+
+    /// Each satellite's signal as the JSON line says it, in dual-frequency mode.
+    fn signals(&self, obs: &EpochObs, combined: &[Option<Combined>]) -> Option<ArrayVec<&'static str, MAX_SV>> {
+        (self.cfg.frequencies == Frequencies::Dual).then(|| {
+            obs.sats
+                .iter()
+                .enumerate()
+                .map(|(i, o)| match combined.get(i).copied().flatten() {
+                    Some(c) => c.pair.as_str(),
+                    None => Signal::primary(o.sat.gnss()).as_str(),
+                })
+                .collect()
+        })
     }
 
     /// Velocity and clock drift from the Dopplers at the epoch's final fix.
@@ -665,10 +693,12 @@ fn report(
     held: &[Prepared],
     fix: &Result<WlsFix, NoFix>,
     rejected: &Rejections,
+    signals: Option<ArrayVec<&'static str, MAX_SV>>,
 ) -> ArrayVec<SatReport, MAX_SV> {
     obs.sats
         .iter()
-        .map(|o| {
+        .enumerate()
+        .map(|(i, o)| {
             let mut rep = SatReport {
                 sat: o.sat,
                 el_rad: None,
@@ -679,6 +709,7 @@ fn report(
                 iono_m: None,
                 tropo_m: None,
                 unused: rejected.iter().find(|(p, _)| *p == o.sat).map(|(_, w)| *w),
+                signal: signals.as_ref().and_then(|s| s.get(i).copied()),
             };
             match fix {
                 Ok(f) => {

@@ -7,13 +7,15 @@ use crate::gnss::corrections::{KlobucharParams, UtcParams};
 use crate::gnss::ephemeris::GpsEphemeris;
 use crate::gnss::galileo::GalEphemeris;
 use crate::gnss::sat_id::SatId;
+use crate::gnss::signal::Signal;
 use crate::gnss::time::GpsTime;
 
 /// Capacity of one epoch, satellites: a four-constellation sky above a 5 deg
 /// mask holds 35-45 (GPS ~10, Galileo ~9, BeiDou 10-18, GLONASS ~8).
 pub const MAX_SV: usize = 48;
 
-/// One pseudorange of one satellite at one epoch (GPS L1 C/A, Galileo E1).
+/// One pseudorange of one satellite at one epoch (GPS L1 C/A, Galileo E1), and its
+/// second frequency when there is one.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SatObs {
     pub sat: SatId,
@@ -29,6 +31,29 @@ pub struct SatObs {
     pub pr_sigma_m: Option<f64>,
     /// Carrier lock time, s, when reported.
     pub lock_time_s: Option<f64>,
+    /// The same satellite's second signal (L2/L5, E5a/E5b), when the source has it:
+    /// what a dual-frequency fix combines with the first (`nav::iono_free`).
+    pub second: Option<SecondObs>,
+}
+
+/// A satellite's second-frequency measurement beside its L1/E1 one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SecondObs {
+    pub signal: Signal,
+    /// Raw pseudorange, m.
+    pub pseudorange_m: f64,
+    /// Carrier phase, cycles of this signal, if tracked.
+    pub carrier_cycles: Option<f64>,
+    /// Carrier-to-noise density, dB-Hz (0 when unknown).
+    pub cno_dbhz: f64,
+    /// Receiver's own pseudorange 1-sigma, m, when it reports one.
+    pub pr_sigma_m: Option<f64>,
+    /// Carrier lock time, s, when reported (0: the carrier restarted).
+    pub lock_time_s: Option<f64>,
+    /// With L2 P(Y): the L1 P(Y) code tracked beside it (RINEX `C1W`), m, which the
+    /// combination takes instead of L1 C/A (the broadcast clock's own pair: no
+    /// C/A - P(Y) code bias).
+    pub l1p_code_m: Option<f64>,
 }
 
 /// All observations of one receiver epoch.

@@ -167,6 +167,10 @@ pub struct Sat {
     pub used: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<Text>,
+    /// The signal or iono-free pair measured with (`"L1CA"`, `"L1CA+L2P"`,
+    /// `"E1+E5b"`): written in dual-frequency mode only; absent in older lines.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signal: Option<Text>,
 }
 
 fn gps() -> Gnss {
@@ -188,6 +192,7 @@ fn sat(s: &SatReport) -> Sat {
         residual_m: s.residual_m.map(|r| round(r, 3)),
         used: s.unused.is_none(),
         reason: s.unused.map(|u| Text::Borrowed(u.as_str())),
+        signal: s.signal.map(Text::Borrowed),
     }
 }
 

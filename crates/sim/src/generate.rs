@@ -666,6 +666,7 @@ fn measure(
         cno_dbhz: (32.0 + 18.0 * el.sin()).round(),
         pr_sigma_m: Some(0.32),
         lock_time_s: Some((t_s - tr.since_s.unwrap_or(t_s)).min(MAX_LOCK_S)),
+        second: None,
     };
     let record = SatRecord {
         prn: eph.prn,

@@ -86,6 +86,7 @@ mod tests {
             cno_dbhz: 44.0,
             pr_sigma_m: Some(0.32),
             lock_time_s: Some(12.345),
+            second: None,
         }
     }
 

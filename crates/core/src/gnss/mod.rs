@@ -12,5 +12,6 @@ pub mod kepler;
 pub mod leap;
 pub mod lnav;
 pub mod sat_id;
+pub mod signal;
 pub mod store;
 pub mod time;

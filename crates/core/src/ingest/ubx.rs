@@ -19,8 +19,9 @@ use crate::gnss::galileo::inav::InavCounts;
 use crate::gnss::galileo::GalStore;
 use crate::gnss::lnav::{LnavDecoder, LnavOutput, LnavStats};
 use crate::gnss::sat_id::{Gnss, SatId};
+use crate::gnss::signal::Signal;
 use crate::gnss::time::GpsTime;
-use crate::obs::{EpochObs, IngestEvent, ReceiverClock, ReceiverFix, SatObs, SatSeen, UntimedEpoch};
+use crate::obs::{EpochObs, IngestEvent, ReceiverClock, ReceiverFix, SatObs, SatSeen, SecondObs, UntimedEpoch};
 
 use super::sfrbx::{NavMessages, QzssStore, SfrbxCounts};
 
@@ -78,6 +79,41 @@ fn solved_sat(m: &ublox::rxm_rawx::RxmRawxInfoRef<'_>) -> Option<SatId> {
         _ => false,
     };
     solved.then(|| SatId::new(gnss, m.sv_id())).flatten()
+}
+
+/// prStdev: 0.01 m * 2^n (u-blox interface description).
+fn pr_sigma_m(m: &ublox::rxm_rawx::RxmRawxInfoRef<'_>) -> f64 {
+    0.01 * f64::from(1u32 << (m.pr_stdev_raw() & 0x0f))
+}
+
+/// A RAWX measurement of a second signal (L2C, L5; E5a, E5b) goes beside its
+/// satellite's L1/E1 one, the preferred signal kept where there are several
+/// ([`Signal::second_preference`]).
+fn add_second(m: &ublox::rxm_rawx::RxmRawxInfoRef<'_>, epoch: &mut EpochObs) {
+    let trk = m.trk_stat_raw();
+    let Some(gnss) = Gnss::from_ubx(m.gnss_id()).filter(|_| trk & TRK_PR_VALID != 0) else {
+        return;
+    };
+    let Some(signal) = Signal::from_ubx(gnss, m.reserved2()).filter(|s| *s != Signal::primary(gnss)) else {
+        return;
+    };
+    let rank = |s: Signal| Signal::second_preference(gnss).iter().position(|p| *p == s);
+    let Some(sat) = SatId::new(gnss, m.sv_id()) else { return };
+    let Some(s) = epoch.sats.iter_mut().find(|s| s.sat == sat) else {
+        return;
+    };
+    if s.second.is_some_and(|old| rank(old.signal) <= rank(signal)) {
+        return;
+    }
+    s.second = Some(SecondObs {
+        signal,
+        pseudorange_m: m.pr_mes(),
+        carrier_cycles: (trk & TRK_CP_VALID != 0).then_some(m.cp_mes()),
+        cno_dbhz: m.cno() as f64,
+        pr_sigma_m: Some(pr_sigma_m(m)),
+        lock_time_s: Some(m.lock_time() as f64 * 1e-3),
+        l1p_code_m: None,
+    });
 }
 
 /// The solvable satellites of a RAWX without a valid time, each once.
@@ -350,10 +386,13 @@ impl State<'_> {
                 carrier_cycles: (trk & TRK_CP_VALID != 0).then_some(m.cp_mes()),
                 doppler_hz: Some(m.do_mes() as f64),
                 cno_dbhz: m.cno() as f64,
-                // prStdev: 0.01 m * 2^n (u-blox interface description)
-                pr_sigma_m: Some(0.01 * f64::from(1u32 << (m.pr_stdev_raw() & 0x0f))),
+                pr_sigma_m: Some(pr_sigma_m(&m)),
                 lock_time_s: Some(m.lock_time() as f64 * 1e-3),
+                second: None,
             });
+        }
+        for m in r.measurements() {
+            add_second(&m, &mut epoch);
         }
         out.push(IngestEvent::Observations(epoch));
     }

@@ -10,6 +10,7 @@ use crate::gnss::corrections::{KlobucharParams, MopsZenith};
 use crate::gnss::ephemeris::{EphemerisIssue, NavStore, SatState};
 use crate::gnss::geodesy::{EnuFrame, Lla};
 use crate::gnss::sat_id::SatId;
+use crate::gnss::signal::Pair;
 use crate::gnss::time::{day_of_year, GpsTime};
 use crate::nav::iono_field;
 use crate::nav::noise::LearningConfig;
@@ -265,6 +266,9 @@ pub struct Prepared {
     /// The receiver's own 1-sigma of this pseudorange, m, when it reports one.
     pub pr_sigma_m: Option<f64>,
     pub state: SatState,
+    /// The iono-free pair the pseudorange and clock are of (`nav::iono_free`);
+    /// `None`: L1 C/A or E1 alone.
+    pub iono_free: Option<Pair>,
 }
 
 /// Select the ephemeris and compute the satellite state for one observation.
@@ -280,6 +284,7 @@ pub fn prepare(obs: &SatObs, t_rx: &GpsTime, nav: &NavStore) -> Result<Prepared,
         cno_dbhz: obs.cno_dbhz,
         pr_sigma_m: obs.pr_sigma_m,
         state,
+        iono_free: None,
     })
 }
 
@@ -393,7 +398,10 @@ pub fn atmosphere(
 ) -> Result<Atmosphere, Unused> {
     let sigma_ura_m = cfg.error.sigma_ura_m(p.state.ura_m);
     let sigma_ure_m = sigma_ura_m * cfg.error.ure_over_ura;
-    let user_m = |el: f64| cfg.error.sigma_user_m(el, p.cno_dbhz).max(p.pr_sigma_m.unwrap_or(0.0));
+    // an iono-free row: the ARAIM ADD's dual-frequency airborne noise and multipath,
+    // both signals' scaled by the combination's factor
+    let combination = p.iono_free.map_or(1.0, |pair| pair.noise_factor());
+    let user_m = |el: f64| (cfg.error.sigma_user_m(el, p.cno_dbhz) * combination).max(p.pr_sigma_m.unwrap_or(0.0));
     if !rx.is_placed() {
         let el = std::f64::consts::FRAC_PI_2;
         let acc = sigma_ure_m.hypot(user_m(el));
@@ -415,6 +423,8 @@ pub fn atmosphere(
     // (delay, integrity sigma, accuracy sigma, whether the residual is the
     // broadcast model's, a field over the pierce points)
     let (iono_m, sigma_iono_m, sigma_iono_acc_m, modelled) = match iono {
+        // no ionosphere left to model or to bound (higher orders: centimetres)
+        _ if p.iono_free.is_some() => (0.0, 0.0, 0.0, false),
         Some(k) => {
             let d = klobuchar(k);
             let acc = d.delay_m.abs() * cfg.error.iono_residual_fraction;

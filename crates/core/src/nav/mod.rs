@@ -5,6 +5,7 @@ pub mod allan;
 pub mod clock;
 pub mod filter;
 pub mod iono_field;
+pub mod iono_free;
 pub mod measurement;
 pub mod noise;
 pub mod oscillator;

@@ -5,6 +5,7 @@ use arrayvec::ArrayVec;
 
 use crate::gnss::constants::{C_MPS, L1_HZ};
 use crate::gnss::sat_id::{SatId, N_SLOTS};
+use crate::gnss::signal::Signal;
 use crate::obs::{EpochObs, SatObs, MAX_SV};
 
 /// L1 wavelength, m.
@@ -162,6 +163,9 @@ struct Track {
     /// Time the average spans before the newest epoch, s (grows to the window).
     span_s: f64,
     unrestarted: Option<Unrestarted>,
+    /// The second signal of the iono-free code and carrier it smooths (`None`: L1/E1
+    /// alone): another measurement when it changes, so the average restarts.
+    second: Option<Signal>,
 }
 
 /// Hatch filter over all PRNs.
@@ -191,15 +195,26 @@ impl Smoother {
 
     /// Replace each pseudorange with its carrier-smoothed value where the carrier allows.
     pub fn apply(&mut self, obs: &mut EpochObs) {
+        self.apply_signals(obs, &[]);
+    }
+
+    /// [`Smoother::apply`] to an epoch some of whose satellites are iono-free
+    /// combinations (`seconds`, by position: the pair's second signal; absent or
+    /// `None`: L1/E1 alone). A combined code is smoothed with its combined carrier,
+    /// free of the ionosphere's code-carrier divergence; one without a combined
+    /// carrier (the second carrier not tracked) stays raw.
+    pub fn apply_signals(&mut self, obs: &mut EpochObs, seconds: &[Option<Signal>]) {
         if self.window_s <= 0.0 {
             return;
         }
+        let second_of = |i: usize| seconds.get(i).copied().flatten();
         let t = obs.time.total_s();
-        let steps = self.code_steps(obs, t);
+        let steps = self.code_steps(obs, t, seconds);
         let (own, given_back) = self.own_steps(obs, &steps, t);
         let mut seen = [false; N_SLOTS];
-        for ((s, step), own) in obs.sats.iter_mut().zip(&steps).zip(own) {
+        for (i, ((s, step), own)) in obs.sats.iter_mut().zip(&steps).zip(own).enumerate() {
             let idx = s.sat.slot();
+            let second = second_of(i);
             seen[idx] = true;
             let Some(carrier_m) = carrier_m(s) else {
                 self.tracks[idx] = None;
@@ -215,8 +230,9 @@ impl Smoother {
                 lock_time_s: s.lock_time_s.unwrap_or(f64::INFINITY),
                 span_s: 0.0,
                 unrestarted: None,
+                second,
             };
-            let track = match (self.tracks[idx], step) {
+            let track = match (self.tracks[idx].filter(|tr| tr.second == second), step) {
                 (Some(tr), Some(step)) if !step.slipped => {
                     if own {
                         tracing::debug!(sat = %s.sat, step_m = step.own_m, "code step: smoothing restarted");
@@ -344,8 +360,13 @@ impl Smoother {
     /// jump of the carriers against their Doppler is the clock's, not a slip. If
     /// the code moved and the carriers did not (or the other way), every filter
     /// restarts.
-    fn code_steps(&mut self, obs: &EpochObs, t: f64) -> ArrayVec<Option<CodeStep>, MAX_SV> {
-        let mut raw: ArrayVec<Option<RawStep>, MAX_SV> = obs.sats.iter().map(|s| self.raw_step(s, t)).collect();
+    fn code_steps(&mut self, obs: &EpochObs, t: f64, seconds: &[Option<Signal>]) -> ArrayVec<Option<CodeStep>, MAX_SV> {
+        let mut raw: ArrayVec<Option<RawStep>, MAX_SV> = obs
+            .sats
+            .iter()
+            .enumerate()
+            .map(|(i, s)| self.raw_step(s, seconds.get(i).copied().flatten(), t))
+            .collect();
         if obs.clock_reset && !clock_reset_moved_both(&mut raw) {
             return raw.iter().map(|_| None).collect();
         }
@@ -402,8 +423,8 @@ impl Smoother {
     }
 
     /// One satellite's code and carrier against its track, when the carrier continues.
-    fn raw_step(&self, s: &SatObs, t: f64) -> Option<RawStep> {
-        let tr = self.tracks[s.sat.slot()]?;
+    fn raw_step(&self, s: &SatObs, second: Option<Signal>, t: f64) -> Option<RawStep> {
+        let tr = self.tracks[s.sat.slot()].filter(|tr| tr.second == second)?;
         let carrier_m = carrier_m(s)?;
         let lock = s.lock_time_s.unwrap_or(f64::INFINITY);
         if !continues(&tr, t, lock) {
@@ -500,6 +521,7 @@ mod tests {
             cno_dbhz: 45.0,
             pr_sigma_m: None,
             lock_time_s: Some(lock),
+            second: None,
         });
         e
     }
@@ -559,6 +581,7 @@ mod tests {
                     cno_dbhz: 45.0,
                     pr_sigma_m: None,
                     lock_time_s: Some(k as f64),
+                    second: None,
                 });
             }
             s.apply(&mut e);
@@ -605,6 +628,7 @@ mod tests {
                     cno_dbhz: 45.0,
                     pr_sigma_m: None,
                     lock_time_s: Some(k as f64),
+                    second: None,
                 });
             }
             s.apply(&mut e);

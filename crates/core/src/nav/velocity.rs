@@ -389,6 +389,7 @@ mod tests {
                 cno_dbhz: 45.0,
                 pr_sigma_m: None,
                 state: sat,
+                iono_free: None,
             });
             sats.push(SatObs {
                 sat: id,
@@ -398,6 +399,7 @@ mod tests {
                 cno_dbhz: 45.0,
                 pr_sigma_m: None,
                 lock_time_s: None,
+                second: None,
             });
             los_all.push(los);
         }

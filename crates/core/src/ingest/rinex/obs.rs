@@ -4,7 +4,9 @@
 //! Selection: GPS satellites (RINEX 2 system `G` or blank) with PRN 1-32 and Galileo
 //! (`E`) with PRN 1-36; pseudorange from `C1` (RINEX 2) / `C1C` (RINEX 3; Galileo `C1C`,
 //! else `C1X`, else `C1B`), carrier, Doppler and C/N0 of the same signal (`L1`/`D1`/`S1`
-//! in RINEX 2). A satellite without that pseudorange is left out.
+//! in RINEX 2). A satellite without that pseudorange is left out. Beside it, the
+//! satellite's second signal ([`SECOND_CODES`]: the first of the list it has a code of),
+//! with its carrier and C/N0, for a dual-frequency fix.
 //!
 //! Robustness: the reader never panics on input. Event records (flags 2-5) are skipped with
 //! their header lines (a new observable list in a flag-4 record is applied); cycle-slip
@@ -22,8 +24,9 @@ use super::{
     field, header_label, parse_calendar, parse_int, parse_real, read_version_line, trim, RinexError, TextLines,
 };
 use crate::gnss::sat_id::{Gnss, SatId};
+use crate::gnss::signal::Signal;
 use crate::gnss::time::GpsTime;
-use crate::obs::{EpochObs, SatObs, MAX_SV};
+use crate::obs::{EpochObs, SatObs, SecondObs, MAX_SV};
 
 /// What the header says about the station and the data.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -86,6 +89,53 @@ struct Columns {
     phase: Option<(usize, f64)>,
     doppler: Option<(usize, f64)>,
     cno: Option<(usize, f64)>,
+    /// The second signals' columns, in preference order.
+    seconds: [Option<SecondColumns>; MAX_SECOND_CODES],
+    /// The L1 P(Y) code (RINEX 3 `C1W`, else `C1P`; RINEX 2 `P1`), for the P(Y) pair.
+    l1p_code: Option<(usize, f64)>,
+}
+
+/// Where one second signal's code, phase and C/N0 are.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SecondColumns {
+    signal: Signal,
+    code: (usize, f64),
+    phase: Option<(usize, f64)>,
+    cno: Option<(usize, f64)>,
+}
+
+/// The second signals read, per system, in the order a dual-frequency fix prefers
+/// them ([`Signal::second_preference`]), as (RINEX 3 band + attribute, signal): GPS
+/// L2 P(Y) (W: semi-codeless, P), L2C (L, X, S), L5 (Q, X, I); Galileo E5b (Q, X, I),
+/// E5a (Q, X, I) (RINEX 3.05 table 4). RINEX 2: `P2`, else `C2` (L2C), phase `L2`.
+const SECOND_CODES_GPS: [(&str, Signal); 8] = [
+    ("2W", Signal::GpsL2p),
+    ("2P", Signal::GpsL2p),
+    ("2L", Signal::GpsL2c),
+    ("2X", Signal::GpsL2c),
+    ("2S", Signal::GpsL2c),
+    ("5Q", Signal::GpsL5),
+    ("5X", Signal::GpsL5),
+    ("5I", Signal::GpsL5),
+];
+const SECOND_CODES_GAL: [(&str, Signal); 6] = [
+    ("7Q", Signal::GalE5b),
+    ("7X", Signal::GalE5b),
+    ("7I", Signal::GalE5b),
+    ("5Q", Signal::GalE5a),
+    ("5X", Signal::GalE5a),
+    ("5I", Signal::GalE5a),
+];
+const SECOND_CODES_V2: [(&str, Signal); 3] = [("P2", Signal::GpsL2p), ("C2", Signal::GpsL2c), ("C5", Signal::GpsL5)];
+const MAX_SECOND_CODES: usize = SECOND_CODES_GPS.len();
+
+/// The second codes of `gnss` in a file of major version `major`.
+fn second_codes(gnss: Gnss, major: u32) -> &'static [(&'static str, Signal)] {
+    match (major, gnss) {
+        (2, _) => &SECOND_CODES_V2,
+        (_, Gnss::Galileo) => &SECOND_CODES_GAL,
+        _ => &SECOND_CODES_GPS,
+    }
 }
 
 /// Header state that only matters while parsing.
@@ -410,6 +460,24 @@ impl ObsReader {
             Ok(v.filter(|x| *x != 0.0).map(|x| x / scale))
         };
         let (code, phase, doppler, cno) = (obs(cols.code)?, obs(cols.phase)?, obs(cols.doppler)?, obs(cols.cno)?);
+        let mut second = None;
+        for c in cols.seconds.iter().flatten() {
+            if let Some(pseudorange_m) = obs(Some(c.code))? {
+                second = Some(SecondObs {
+                    signal: c.signal,
+                    pseudorange_m,
+                    carrier_cycles: obs(c.phase)?,
+                    cno_dbhz: obs(c.cno)?.unwrap_or(0.0),
+                    pr_sigma_m: None,
+                    lock_time_s: self.lost_lock(c.phase).then_some(0.0),
+                    l1p_code_m: match c.signal {
+                        Signal::GpsL2p => obs(cols.l1p_code)?,
+                        _ => None,
+                    },
+                });
+                break;
+            }
+        }
         let Some(pseudorange_m) = code else {
             self.skipped.missing_code += 1;
             return Ok(());
@@ -420,11 +488,7 @@ impl ObsReader {
         }
         // Loss of lock indicator, bit 0 (RINEX 2.11/3.05 5.3): a carrier restart is
         // said as a lock time of zero, the way receivers report it.
-        let lost_lock = cols.phase.is_some_and(|(i, _)| {
-            field(&self.record, i * OBS_FIELD + 14, 1)
-                .first()
-                .is_some_and(|c| c.is_ascii_digit() && (c - b'0') & 1 == 1)
-        });
+        let lost_lock = self.lost_lock(cols.phase);
         let obs = SatObs {
             sat,
             pseudorange_m,
@@ -433,11 +497,23 @@ impl ObsReader {
             cno_dbhz: cno.unwrap_or(0.0),
             pr_sigma_m: None,
             lock_time_s: lost_lock.then_some(0.0),
+            second,
         };
         if sats.try_push(obs).is_err() {
             self.skipped.over_capacity += 1;
         }
         Ok(())
+    }
+}
+
+impl ObsReader {
+    /// Loss of lock indicator bit 0 of the phase in column `phase` (RINEX 2.11/3.05 5.3).
+    fn lost_lock(&self, phase: Option<(usize, f64)>) -> bool {
+        phase.is_some_and(|(i, _)| {
+            field(&self.record, i * OBS_FIELD + 14, 1)
+                .first()
+                .is_some_and(|c| c.is_ascii_digit() && (c - b'0') & 1 == 1)
+        })
     }
 }
 
@@ -685,11 +761,7 @@ fn columns(h: &ObsHeader, p: &HeaderParser, gnss: Gnss) -> Columns {
         _ => &h.gps_obs_types,
     };
     let letter = gnss.letter() as u8;
-    let find = |kind: char, attr: Option<char>| {
-        let code = match attr {
-            Some(a) => format!("{kind}1{a}"),
-            None => format!("{kind}1"),
-        };
+    let find_code = |code: &str| {
         let i = list.iter().position(|c| *c == code)?;
         let scale = p
             .scales
@@ -699,6 +771,10 @@ fn columns(h: &ObsHeader, p: &HeaderParser, gnss: Gnss) -> Columns {
             .map_or(1.0, |(_, _, f)| *f);
         Some((i, scale))
     };
+    let find = |kind: char, attr: Option<char>| match attr {
+        Some(a) => find_code(&format!("{kind}1{a}")),
+        None => find_code(&format!("{kind}1")),
+    };
     let attr = if v2 {
         None
     } else {
@@ -707,11 +783,35 @@ fn columns(h: &ObsHeader, p: &HeaderParser, gnss: Gnss) -> Columns {
     if !v2 && attr.is_none() {
         return Columns::default();
     }
+    let mut seconds = [None; MAX_SECOND_CODES];
+    let found = second_codes(gnss, p.major).iter().filter_map(|(name, signal)| {
+        // RINEX 2: `P2`/`C2` with `L2`/`S2`; RINEX 3: `C2W` with `L2W`/`S2W`
+        let of = |kind: char| match v2 {
+            true => format!("{kind}{}", &name[1..]),
+            false => format!("{kind}{name}"),
+        };
+        let code = if v2 { name.to_string() } else { of('C') };
+        Some(SecondColumns {
+            signal: *signal,
+            code: find_code(&code)?,
+            phase: find_code(&of('L')),
+            cno: find_code(&of('S')),
+        })
+    });
+    for (slot, c) in seconds.iter_mut().zip(found) {
+        *slot = Some(c);
+    }
     Columns {
         code: find('C', attr),
         phase: find('L', attr),
         doppler: find('D', attr),
         cno: find('S', attr),
+        seconds,
+        l1p_code: match (v2, gnss) {
+            (true, _) => find_code("P1"),
+            (false, Gnss::Gps) => find_code("C1W").or_else(|| find_code("C1P")),
+            _ => None,
+        },
     }
 }
 

@@ -1,0 +1,186 @@
+//! The signals the engine measures with, and their carrier frequencies.
+
+use super::constants::L1_HZ;
+use super::sat_id::Gnss;
+
+/// GPS L2, Hz (IS-GPS-200 3.3.1.1: 120 x 10.23 MHz).
+pub const L2_HZ: f64 = 1_227.60e6;
+/// GPS L5 and Galileo E5a, Hz (IS-GPS-705 3.3.1.1; OS SIS ICD 2.3: 115 x 10.23 MHz).
+pub const L5_HZ: f64 = 1_176.45e6;
+/// Galileo E5b, Hz (OS SIS ICD 2.3: 118 x 10.23 MHz).
+pub const E5B_HZ: f64 = 1_207.14e6;
+
+/// One ranging signal of one system.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Signal {
+    /// GPS L1 C/A.
+    GpsL1ca,
+    /// GPS L1 P(Y), semi-codeless (RINEX `C1W`/`C1P`): with L2 P(Y), the pair the
+    /// broadcast clock refers to.
+    GpsL1p,
+    /// GPS L2C (CM, CL or both).
+    GpsL2c,
+    /// GPS L2 P(Y), semi-codeless (RINEX `C2W`/`C2P`, RINEX 2 `P2`).
+    GpsL2p,
+    /// GPS L5 (I, Q or both).
+    GpsL5,
+    /// Galileo E1 (B, C or both).
+    GalE1,
+    GalE5a,
+    GalE5b,
+}
+
+impl Signal {
+    /// The signal every satellite of `gnss` is solved with on its own (L1 C/A, E1).
+    pub fn primary(gnss: Gnss) -> Signal {
+        match gnss {
+            Gnss::Galileo => Signal::GalE1,
+            _ => Signal::GpsL1ca,
+        }
+    }
+
+    pub fn freq_hz(self) -> f64 {
+        match self {
+            Signal::GpsL1ca | Signal::GpsL1p | Signal::GalE1 => L1_HZ,
+            Signal::GpsL2c | Signal::GpsL2p => L2_HZ,
+            Signal::GpsL5 | Signal::GalE5a => L5_HZ,
+            Signal::GalE5b => E5B_HZ,
+        }
+    }
+
+    /// The name the JSON line gives it (`sats[].signal`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Signal::GpsL1ca => "L1CA",
+            Signal::GpsL1p => "L1P",
+            Signal::GpsL2c => "L2C",
+            Signal::GpsL2p => "L2P",
+            Signal::GpsL5 => "L5",
+            Signal::GalE1 => "E1",
+            Signal::GalE5a => "E5a",
+            Signal::GalE5b => "E5b",
+        }
+    }
+
+    /// The name of the iono-free pair of this (primary) signal with `second`.
+    pub fn pair_str(self, second: Signal) -> &'static str {
+        match (self, second) {
+            (Signal::GpsL1ca, Signal::GpsL2c) => "L1CA+L2C",
+            (Signal::GpsL1ca, Signal::GpsL2p) => "L1CA+L2P",
+            (Signal::GpsL1ca, Signal::GpsL5) => "L1CA+L5",
+            (Signal::GpsL1p, Signal::GpsL2p) => "L1P+L2P",
+            (Signal::GalE1, Signal::GalE5a) => "E1+E5a",
+            (Signal::GalE1, Signal::GalE5b) => "E1+E5b",
+            // no other pair is formed (Pair::new refuses them)
+            _ => "?",
+        }
+    }
+
+    pub fn gnss(self) -> Gnss {
+        match self {
+            Signal::GalE1 | Signal::GalE5a | Signal::GalE5b => Gnss::Galileo,
+            _ => Gnss::Gps,
+        }
+    }
+
+    /// The u-blox RXM-RAWX signal of (gnssId's system, sigId), if the engine reads it
+    /// (u-blox F9/X20 interface description, "GNSS signal identifiers": GPS 0 L1C/A,
+    /// 3 L2 CL, 4 L2 CM, 6 L5 I, 7 L5 Q; Galileo 0 E1 C, 1 E1 B, 3 E5a I, 4 E5a Q,
+    /// 5 E5b I, 6 E5b Q).
+    pub fn from_ubx(gnss: Gnss, sig_id: u8) -> Option<Signal> {
+        Some(match (gnss, sig_id) {
+            (Gnss::Gps, 0) => Signal::GpsL1ca,
+            (Gnss::Gps, 3 | 4) => Signal::GpsL2c,
+            (Gnss::Gps, 6 | 7) => Signal::GpsL5,
+            (Gnss::Galileo, 0 | 1) => Signal::GalE1,
+            (Gnss::Galileo, 3 | 4) => Signal::GalE5a,
+            (Gnss::Galileo, 5 | 6) => Signal::GalE5b,
+            _ => return None,
+        })
+    }
+
+    /// The second signals of `gnss` in the order a dual-frequency fix prefers them.
+    /// GPS: L2 P(Y) first, the broadcast clock's own reference (IS-GPS-200
+    /// 20.3.3.3.3.2: af0 is for the L1/L2 P(Y) iono-free pair), then L2C, then L5
+    /// (their inter-signal corrections are CNAV's, not decoded: without them the
+    /// difference to P(Y) is left in, as RTKLIB does without a DCB file). Galileo:
+    /// E5b first, the I/NAV clock's pair (OS SIS ICD 5.1.5), then E5a.
+    pub fn second_preference(gnss: Gnss) -> &'static [Signal] {
+        match gnss {
+            Gnss::Gps => &[Signal::GpsL2p, Signal::GpsL2c, Signal::GpsL5],
+            Gnss::Galileo => &[Signal::GalE5b, Signal::GalE5a],
+            _ => &[],
+        }
+    }
+}
+
+/// Two signals of one satellite, the first its L1/E1 one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Pair {
+    pub first: Signal,
+    pub second: Signal,
+}
+
+impl Pair {
+    /// The pair of an L1/E1 signal with another of its system on another frequency.
+    pub fn new(first: Signal, second: Signal) -> Option<Pair> {
+        let pair = Pair { first, second };
+        (first.freq_hz() == L1_HZ && second.freq_hz() != L1_HZ && first.gnss() == second.gnss() && pair.as_str() != "?")
+            .then_some(pair)
+    }
+
+    /// (a1, a2) of P_IF = a1 P1 + a2 P2: a1 = f1^2 / (f1^2 - f2^2), a2 = 1 - a1.
+    pub fn coefficients(&self) -> (f64, f64) {
+        let (f1, f2) = (self.first.freq_hz(), self.second.freq_hz());
+        let a1 = f1 * f1 / (f1 * f1 - f2 * f2);
+        (a1, 1.0 - a1)
+    }
+
+    /// The combination's 1-sigma for equal, independent errors on both signals:
+    /// sqrt(a1^2 + a2^2) = sqrt(f1^4 + f2^4) / (f1^2 - f2^2) (ARAIM ADD v3.1, the
+    /// dual-frequency airborne model): 2.98 for L1/L2, 2.59 for L1/L5 and E1/E5a, 2.81 for E1/E5b.
+    pub fn noise_factor(&self) -> f64 {
+        let (a1, a2) = self.coefficients();
+        a1.hypot(a2)
+    }
+
+    pub fn combine(&self, first: f64, second: f64) -> f64 {
+        let (a1, a2) = self.coefficients();
+        a1 * first + a2 * second
+    }
+
+    pub fn as_str(&self) -> &'static str {
+        self.first.pair_str(self.second)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frequencies_are_multiples_of_10_23_mhz() {
+        for (s, k) in [
+            (Signal::GpsL1ca, 154.0),
+            (Signal::GpsL2p, 120.0),
+            (Signal::GpsL5, 115.0),
+            (Signal::GalE5a, 115.0),
+            (Signal::GalE5b, 118.0),
+        ] {
+            assert_eq!(s.freq_hz(), k * 10.23e6, "{s:?}");
+        }
+    }
+
+    #[test]
+    fn ubx_signal_ids() {
+        assert_eq!(Signal::from_ubx(Gnss::Gps, 4), Some(Signal::GpsL2c));
+        assert_eq!(Signal::from_ubx(Gnss::Gps, 7), Some(Signal::GpsL5));
+        assert_eq!(Signal::from_ubx(Gnss::Galileo, 1), Some(Signal::GalE1));
+        assert_eq!(Signal::from_ubx(Gnss::Galileo, 3), Some(Signal::GalE5a));
+        assert_eq!(Signal::from_ubx(Gnss::Galileo, 6), Some(Signal::GalE5b));
+        assert_eq!(Signal::from_ubx(Gnss::Galileo, 8), None); // E6
+        assert_eq!(Signal::from_ubx(Gnss::Beidou, 0), None);
+        assert_eq!(Signal::GpsL1ca.pair_str(Signal::GpsL2p), "L1CA+L2P");
+        assert_eq!(Signal::GalE1.pair_str(Signal::GalE5a), "E1+E5a");
+    }
+}

@@ -1,0 +1,225 @@
+//! The dual-frequency ionosphere-free combination (`solver.frequencies = "dual"`):
+//! P_IF = (f1^2 P1 - f2^2 P2) / (f1^2 - f2^2), the first-order ionosphere (40.3 TEC /
+//! f^2) cancelled; its carrier alike; the satellite clock of the pair's reference;
+//! the combination's noise factor for the error model (docs/measurement-model.md).
+
+use arrayvec::ArrayVec;
+
+use crate::gnss::constants::{C_MPS, L1_HZ};
+use crate::gnss::ephemeris::NavStore;
+use crate::gnss::galileo::GalNavSource;
+use crate::gnss::sat_id::Gnss;
+use crate::gnss::signal::{Pair, Signal};
+use crate::gnss::time::GpsTime;
+use crate::nav::measurement::{prepare, Prepared, Unused};
+use crate::obs::{EpochObs, SatObs, SecondObs, MAX_SV};
+
+/// Which signals a fix measures with (`solver.frequencies`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Frequencies {
+    /// L1 C/A and E1 with the broadcast ionosphere model.
+    #[default]
+    Single,
+    /// The iono-free combination wherever a satellite has its second signal; L1/E1
+    /// with the broadcast model where it has not.
+    Dual,
+}
+
+/// What the pair's satellite clock adds to the single-frequency one the
+/// ephemeris gives (`SatState::clock_s`), s. GPS: the broadcast clock is the L1/L2
+/// P(Y) pair's (IS-GPS-200 20.3.3.3.3.2), the single-frequency clock has TGD
+/// taken off: it goes back. The L1 C/A - P(Y) code bias (and L2C's or L5's
+/// inter-signal corrections) is not corrected: no DCB file, as RTKLIB does
+/// without one. Galileo (the I/NAV set, clock of E1/E5b): the E1 clock is that
+/// less BGD(E1,E5b); E1/E5a's is the E1 clock plus BGD(E1,E5a) (OS SIS ICD 5.1.5),
+/// both BGDs being in I/NAV word 5.
+fn clock_offset_s(pair: &Pair, prn: u8, t_rx: &GpsTime, nav: &NavStore) -> Result<f64, Unused> {
+    Ok(match pair.second.gnss() {
+        Gnss::Galileo => {
+            let e = nav
+                .galileo
+                .select(prn, GalNavSource::Inav, t_rx)
+                .map_err(Unused::Ephemeris)?;
+            match pair.second {
+                Signal::GalE5a => e.bgd_e1e5a_s,
+                _ => e.bgd_e1e5b_s,
+            }
+        }
+        _ => nav.select(prn, t_rx).map_err(Unused::Ephemeris)?.tgd_s,
+    })
+}
+
+/// One satellite's combination as the epoch measured it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Combined {
+    pub pair: Pair,
+    /// The weaker signal's C/N0, dB-Hz: what the noise model scales with.
+    pub cno_dbhz: f64,
+    /// The receiver's sigmas of both codes combined, m, when it gives both.
+    pub pr_sigma_m: Option<f64>,
+}
+
+/// The iono-free combination of a satellite that has both signals: its observation
+/// with the combined code (L1 P(Y) with L2 P(Y) where both are tracked, else
+/// L1 C/A or E1 with the second), the combined carrier (in L1/E1 cycles, so that the
+/// smoother carries it as it carries L1's: no ionospheric divergence) when both
+/// carriers are tracked, the lock time the shorter one's; the Doppler stays L1's.
+pub fn combine(s: &SatObs) -> Option<(SatObs, Combined)> {
+    let second = s.second?;
+    let (first, first_code_m) = match second.l1p_code_m {
+        Some(p1) if second.signal == Signal::GpsL2p => (Signal::GpsL1p, p1),
+        _ => (Signal::primary(s.sat.gnss()), s.pseudorange_m),
+    };
+    let pair = Pair::new(first, second.signal).filter(|p| p.second.gnss() == s.sat.gnss())?;
+    if !(first_code_m.is_finite() && second.pseudorange_m.is_finite()) {
+        return None;
+    }
+    let (a1, a2) = pair.coefficients();
+    let wavelength_m = |sig: Signal| C_MPS / sig.freq_hz();
+    let carrier_cycles = s
+        .carrier_cycles
+        .zip(second.carrier_cycles)
+        .map(|(c1, c2)| pair.combine(c1 * wavelength_m(pair.first), c2 * wavelength_m(pair.second)) / (C_MPS / L1_HZ));
+    let lock_time_s = match (s.lock_time_s, second.lock_time_s) {
+        (Some(l1), Some(l2)) => Some(l1.min(l2)),
+        (l1, l2) => l1.or(l2),
+    };
+    let cno = weaker_cno(s.cno_dbhz, &second);
+    let pr_sigma_m = s
+        .pr_sigma_m
+        .zip(second.pr_sigma_m)
+        .map(|(s1, s2)| (a1 * s1).hypot(a2 * s2));
+    let obs = SatObs {
+        pseudorange_m: pair.combine(first_code_m, second.pseudorange_m),
+        carrier_cycles,
+        lock_time_s,
+        second: None,
+        ..*s
+    };
+    Some((
+        obs,
+        Combined {
+            pair,
+            cno_dbhz: cno,
+            pr_sigma_m,
+        },
+    ))
+}
+
+/// The lower of two C/N0s, an unknown (0) one left out.
+fn weaker_cno(first_dbhz: f64, second: &SecondObs) -> f64 {
+    match (first_dbhz > 0.0, second.cno_dbhz > 0.0) {
+        (true, true) => first_dbhz.min(second.cno_dbhz),
+        (false, _) => second.cno_dbhz,
+        (true, false) => first_dbhz,
+    }
+}
+
+/// The epoch a dual-frequency fix measures: every satellite with both signals
+/// replaced by its combination (returned beside it, by position), the others
+/// left as they are (L1/E1 alone, the broadcast ionosphere model).
+pub fn combine_epoch(obs: &mut EpochObs) -> ArrayVec<Option<Combined>, MAX_SV> {
+    obs.sats
+        .iter_mut()
+        .map(|s| {
+            let (combined, c) = combine(s)?;
+            *s = combined;
+            Some(c)
+        })
+        .collect()
+}
+
+/// [`prepare`] for a combined observation: the pair's clock, its C/N0 and sigma.
+pub fn prepare_combined(obs: &SatObs, c: &Combined, t_rx: &GpsTime, nav: &NavStore) -> Result<Prepared, Unused> {
+    let mut p = prepare(obs, t_rx, nav)?;
+    p.state.clock_s += clock_offset_s(&c.pair, obs.sat.prn(), t_rx, nav)?;
+    p.cno_dbhz = c.cno_dbhz;
+    p.pr_sigma_m = c.pr_sigma_m;
+    p.iono_free = Some(c.pair);
+    Ok(p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gnss::sat_id::SatId;
+
+    fn pair(second: Signal) -> Pair {
+        Pair::new(Signal::primary(second.gnss()), second).unwrap()
+    }
+
+    #[test]
+    fn noise_factors_of_the_add() {
+        // sqrt(f1^4 + f2^4) / (f1^2 - f2^2), the figures the ARAIM ADD quotes
+        assert!((pair(Signal::GpsL2p).noise_factor() - 2.978).abs() < 1e-3);
+        assert!((pair(Signal::GpsL5).noise_factor() - 2.588).abs() < 1e-3);
+        assert!((pair(Signal::GalE5a).noise_factor() - 2.588).abs() < 1e-3);
+        assert!((pair(Signal::GalE5b).noise_factor() - 2.809).abs() < 1e-3);
+        assert_eq!(Pair::new(Signal::GpsL1ca, Signal::GpsL1p), None);
+        assert_eq!(Pair::new(Signal::GpsL1ca, Signal::GalE5a), None);
+        assert_eq!(Pair::new(Signal::GpsL1p, Signal::GpsL2p).unwrap().as_str(), "L1P+L2P");
+    }
+
+    #[test]
+    fn the_ionosphere_cancels_and_the_range_stays() {
+        // 40.3 TEC / f^2 on the codes (and with the opposite sign on the carriers)
+        let tec = 5.0e17;
+        for second in [Signal::GpsL2p, Signal::GpsL5, Signal::GalE5b] {
+            let p = pair(second);
+            let iono = |s: Signal| 40.3 * tec / s.freq_hz().powi(2);
+            let range = 2.2e7;
+            let combined = p.combine(range + iono(p.first), range + iono(second));
+            assert!((combined - range).abs() < 1e-6, "{second:?}: {}", combined - range);
+            assert!(iono(p.first) > 8.0);
+        }
+    }
+
+    #[test]
+    fn a_satellite_with_both_signals_becomes_its_combination() {
+        let p = pair(Signal::GpsL2p);
+        let (f1, f2) = (L1_HZ, Signal::GpsL2p.freq_hz());
+        let (range, i1) = (2.1e7, 6.0);
+        let i2 = i1 * (f1 / f2).powi(2);
+        let (l1, l2) = (C_MPS / f1, C_MPS / f2);
+        let s = SatObs {
+            sat: SatId::gps(7),
+            pseudorange_m: range + i1,
+            carrier_cycles: Some((range - i1 + 1000.0 * l1) / l1),
+            doppler_hz: Some(100.0),
+            cno_dbhz: 47.0,
+            pr_sigma_m: Some(0.3),
+            lock_time_s: Some(50.0),
+            second: Some(SecondObs {
+                signal: Signal::GpsL2p,
+                pseudorange_m: range + i2,
+                carrier_cycles: Some((range - i2 + 700.0 * l2) / l2),
+                cno_dbhz: 38.0,
+                pr_sigma_m: Some(0.4),
+                lock_time_s: Some(20.0),
+                l1p_code_m: None,
+            }),
+        };
+        let (obs, c) = combine(&s).unwrap();
+        assert!((obs.pseudorange_m - range).abs() < 1e-6);
+        let (a1, a2) = p.coefficients();
+        let ambiguity_m = a1 * 1000.0 * l1 + a2 * 700.0 * l2;
+        assert!((obs.carrier_cycles.unwrap() * l1 - range - ambiguity_m).abs() < 1e-5);
+        assert_eq!(
+            (obs.lock_time_s, obs.doppler_hz, obs.second),
+            (Some(20.0), Some(100.0), None)
+        );
+        assert_eq!((c.pair, c.cno_dbhz), (p, 38.0));
+        assert!((c.pr_sigma_m.unwrap() - (a1 * 0.3).hypot(a2 * 0.4)).abs() < 1e-12);
+        // without the second carrier: the code alone, never an L1-only carrier
+        let code_only = SatObs {
+            second: s.second.map(|x| SecondObs {
+                carrier_cycles: None,
+                ..x
+            }),
+            ..s
+        };
+        assert_eq!(combine(&code_only).unwrap().0.carrier_cycles, None);
+        assert_eq!(combine(&SatObs { second: None, ..s }), None);
+    }
+}
