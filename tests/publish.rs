@@ -94,6 +94,7 @@ fn sat(prn: u8, el_deg: f64, az_deg: f64, cno: f64, residual_m: Option<f64>) -> 
         } else {
             Some(Unused::BelowMask)
         },
+        signal: None,
     }
 }
 

@@ -2,7 +2,8 @@
 //!
 //! Framing, checksums and resynchronisation are the `ublox` crate's (0.10). What
 //! it lacks is patched here, in one place: RAWX `sigId` (byte 22 of each
-//! measurement, `reserved2` in the crate) is read to keep GPS L1 C/A only;
+//! measurement, `reserved2` in the crate) is read to keep GPS L1 C/A and Galileo E1,
+//! with each satellite's second signal beside it (`gnss::signal::Signal::from_ubx`);
 //! `numMeas` is checked against the payload; SFRBX words go to our own LNAV
 //! decoder (the crate's `interpret()` skips parity). Only the messages we use
 //! are touched: whole packets are never formatted with `{:?}` (some of the

@@ -222,4 +222,81 @@ mod tests {
         assert_eq!(combine(&code_only).unwrap().0.carrier_cycles, None);
         assert_eq!(combine(&SatObs { second: None, ..s }), None);
     }
+
+    /// An ionosphere growing by 2 cm/s (L1) for 400 s, seen by a 100-s Hatch filter:
+    /// on L1 alone the code-carrier divergence leaves the smoothed code 2 x 0.02 x 100
+    /// = 4 m behind; the combination's code and carrier carry no ionosphere, and the
+    /// average stays on the range. A track that changes signal restarts.
+    #[test]
+    fn the_smoothed_combination_does_not_diverge() {
+        use crate::nav::smoothing::Smoother;
+        let (f1, f2) = (L1_HZ, Signal::GpsL2c.freq_hz());
+        let (l1, l2) = (C_MPS / f1, C_MPS / f2);
+        let epoch = |k: u32| {
+            let t = f64::from(k);
+            let (range, i1) = (2.2e7 + 100.0 * t, 3.0 + 0.02 * t);
+            let i2 = i1 * (f1 / f2).powi(2);
+            let mut e = EpochObs {
+                time: GpsTime::new(2100, 1000.0 + t),
+                ..Default::default()
+            };
+            for prn in 1..=4 {
+                e.sats.push(SatObs {
+                    sat: SatId::gps(prn),
+                    pseudorange_m: range + i1,
+                    carrier_cycles: Some((range - i1) / l1),
+                    doppler_hz: Some(-(100.0 - 0.02) / l1),
+                    cno_dbhz: 45.0,
+                    pr_sigma_m: None,
+                    lock_time_s: Some(t),
+                    second: Some(SecondObs {
+                        signal: Signal::GpsL2c,
+                        pseudorange_m: range + i2,
+                        carrier_cycles: Some((range - i2) / l2),
+                        cno_dbhz: 45.0,
+                        pr_sigma_m: None,
+                        lock_time_s: Some(t),
+                        l1p_code_m: None,
+                    }),
+                });
+            }
+            (e, range, i1)
+        };
+        let (mut single, mut dual) = (Smoother::new(100.0, 10.0), Smoother::new(100.0, 10.0));
+        let mut last = (0.0, 0.0);
+        for k in 0..=400 {
+            let (raw, range, i1) = epoch(k);
+            let mut l1 = raw.clone();
+            single.apply(&mut l1);
+            let mut combined = raw;
+            let pairs = combine_epoch(&mut combined);
+            let seconds: ArrayVec<Option<Signal>, MAX_SV> = pairs.iter().map(|c| c.map(|c| c.pair.second)).collect();
+            // from epoch 200 the first satellite is taken on L1 alone: its track restarts
+            if k >= 200 {
+                combined.sats[0] = l1.sats[0];
+                combined.sats[0].pseudorange_m = range + i1;
+            }
+            let seconds: ArrayVec<Option<Signal>, MAX_SV> = seconds
+                .iter()
+                .enumerate()
+                .map(|(i, s)| if k >= 200 && i == 0 { None } else { *s })
+                .collect();
+            dual.apply_signals(&mut combined, &seconds);
+            if k == 200 {
+                assert_eq!(
+                    combined.sats[0].pseudorange_m,
+                    range + i1,
+                    "restarted from the raw code"
+                );
+            }
+            last = (
+                l1.sats[1].pseudorange_m - (range + i1),
+                combined.sats[1].pseudorange_m - range,
+            );
+        }
+        let (l1_lag_m, if_error_m) = last;
+        // (3.9 m after 400 s: the average has not quite settled)
+        assert!((l1_lag_m + 3.9).abs() < 0.05, "L1 alone: {l1_lag_m}");
+        assert!(if_error_m.abs() < 1e-3, "iono-free: {if_error_m}");
+    }
 }

@@ -1002,6 +1002,61 @@ G09
         );
     }
 
+    /// The second signal per satellite: the first of GPS C2W, C2L (C1W beside C2W
+    /// for the P(Y) pair), Galileo C7Q, C5Q that the satellite has, with its carrier,
+    /// loss-of-lock flag and C/N0.
+    #[test]
+    fn second_signal_per_satellite() {
+        let text = "     3.05           OBSERVATION DATA    M: Mixed            RINEX VERSION / TYPE
+G    8 C1C C1W C2L C2W L1C L2L L2W S2W                      SYS / # / OBS TYPES
+E    4 C1C C5Q C7Q L7Q                                      SYS / # / OBS TYPES
+  2020    06    25    00    00    0.0000000     GPS         TIME OF FIRST OBS
+                                                            END OF HEADER
+> 2020 06 25 00 00  0.0000000  0  3
+G01  20000001.000    20000001.500    20000002.000    20000002.500   105000001.000                    81000002.500          39.000
+G02  21000001.000                    21000002.000                   110000001.000    85000002.0001
+E03  24000001.000    24000005.000    24000007.000    99000007.0001
+";
+        let e = reader(text).next().unwrap().unwrap();
+        let second = |i: usize| e.sats[i].second.unwrap();
+        assert_eq!(e.sats[0].pseudorange_m, 20000001.0);
+        let g1 = second(0);
+        assert_eq!(
+            (
+                g1.signal,
+                g1.pseudorange_m,
+                g1.carrier_cycles,
+                g1.cno_dbhz,
+                g1.l1p_code_m,
+                g1.lock_time_s
+            ),
+            (
+                Signal::GpsL2p,
+                20000002.5,
+                Some(81000002.5),
+                39.0,
+                Some(20000001.5),
+                None
+            )
+        );
+        let g2 = second(1);
+        assert_eq!(
+            (
+                g2.signal,
+                g2.pseudorange_m,
+                g2.carrier_cycles,
+                g2.l1p_code_m,
+                g2.lock_time_s
+            ),
+            (Signal::GpsL2c, 21000002.0, Some(85000002.0), None, Some(0.0))
+        );
+        let e3 = second(2);
+        assert_eq!(
+            (e3.signal, e3.pseudorange_m, e3.lock_time_s),
+            (Signal::GalE5b, 24000007.0, Some(0.0))
+        );
+    }
+
     #[test]
     fn not_rinex_and_empty() {
         let err = |t: &str| {
