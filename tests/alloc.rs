@@ -64,10 +64,16 @@ fn engine_step_does_not_allocate() {
     // and with the ionospheric residual as a field (the low-rank covariance term)
     let mut field = SolverConfig::default();
     field.model.error.iono_field = true;
+    // and on two frequencies (ZIMM: C1 + P2)
+    let dual = SolverConfig {
+        frequencies: coastnav_core::nav::iono_free::Frequencies::Dual,
+        ..Default::default()
+    };
     for mut engine in [
         Engine::default(),
         Engine::from_config(SolverConfig::default(), &filter).unwrap(),
         Engine::from_config(field, &filter).unwrap(),
+        Engine::from_config(dual, &filter).unwrap(),
     ] {
         for o in &epochs[..10] {
             engine.step(o, &store);

@@ -213,7 +213,7 @@ impl Engine {
     pub fn step(&mut self, raw: &EpochObs, nav: &NavStore) -> EpochOutcome {
         let mut obs = raw.clone();
         let combined = match self.cfg.frequencies {
-            Frequencies::Dual => iono_free::combine_epoch(&mut obs),
+            Frequencies::Dual => iono_free::combine_epoch(&mut obs, nav),
             Frequencies::Single => ArrayVec::new(),
         };
         let seconds: ArrayVec<Option<Signal>, MAX_SV> = combined.iter().map(|c| c.map(|c| c.pair.second)).collect();

@@ -6,7 +6,7 @@
 use arrayvec::ArrayVec;
 
 use crate::gnss::constants::{C_MPS, L1_HZ};
-use crate::gnss::ephemeris::NavStore;
+use crate::gnss::ephemeris::{EphemerisIssue, NavStore};
 use crate::gnss::galileo::GalNavSource;
 use crate::gnss::sat_id::Gnss;
 use crate::gnss::signal::{Pair, Signal};
@@ -117,17 +117,38 @@ fn weaker_cno(first_dbhz: f64, second: &SecondObs) -> f64 {
 }
 
 /// The epoch a dual-frequency fix measures: every satellite with both signals
-/// replaced by its combination (returned beside it, by position), the others
-/// left as they are (L1/E1 alone, the broadcast ionosphere model).
-pub fn combine_epoch(obs: &mut EpochObs) -> ArrayVec<Option<Combined>, MAX_SV> {
+/// (its second one not flagged unhealthy) replaced by its combination (returned
+/// beside it, by position), the others left as they are (L1/E1 alone, the broadcast
+/// ionosphere model).
+pub fn combine_epoch(obs: &mut EpochObs, nav: &NavStore) -> ArrayVec<Option<Combined>, MAX_SV> {
+    let t = obs.time;
     obs.sats
         .iter_mut()
         .map(|s| {
-            let (combined, c) = combine(s)?;
+            let (combined, c) = combine(s).filter(|(_, c)| second_healthy(s.sat.prn(), c.pair.second, &t, nav))?;
             *s = combined;
             Some(c)
         })
         .collect()
+}
+
+/// Whether the broadcast health of a Galileo second signal allows it: E5b's HS and
+/// DVS from the I/NAV set (word 5), E5a's from an F/NAV set when there is one (I/NAV
+/// does not carry them). No set: the ephemeris check decides later. GPS LNAV has no
+/// per-signal L2/L5 health that the decoder keeps: allowed.
+fn second_healthy(prn: u8, second: Signal, t: &GpsTime, nav: &NavStore) -> bool {
+    match second {
+        Signal::GalE5b => nav
+            .galileo
+            .select(prn, GalNavSource::Inav, t)
+            .map_or(true, |e| e.health.e5b.ok()),
+        // an F/NAV set is selected only while E5a is healthy
+        Signal::GalE5a => !matches!(
+            nav.galileo.select(prn, GalNavSource::Fnav, t),
+            Err(EphemerisIssue::Unhealthy)
+        ),
+        _ => true,
+    }
 }
 
 /// [`prepare`] for a combined observation: the pair's clock, its C/N0 and sigma.
@@ -223,6 +244,86 @@ mod tests {
         assert_eq!(combine(&SatObs { second: None, ..s }), None);
     }
 
+    /// A Galileo I/NAV set, E5b as flagged, with its BGDs.
+    fn galileo_set(e5b_hs: u8) -> crate::gnss::galileo::GalEphemeris {
+        use crate::gnss::galileo::{GalEphemeris, GalHealth, SignalHealth};
+        use crate::gnss::kepler::Kepler;
+        GalEphemeris {
+            prn: 11,
+            source: GalNavSource::Inav,
+            week: 2111,
+            toc_s: 345_600.0,
+            af0_s: 1.0e-4,
+            bgd_e1e5a_s: 2.0e-9,
+            bgd_e1e5b_s: 3.0e-9,
+            iod_nav: 7,
+            sisa_m: 3.12,
+            health: GalHealth {
+                e5b: SignalHealth { hs: e5b_hs, dvs: false },
+                ..Default::default()
+            },
+            kepler: Kepler {
+                toe_s: 345_600.0,
+                sqrt_a_sqrtm: 5440.6,
+                e: 0.0003,
+                i0_rad: 0.98,
+                ..Default::default()
+            },
+            ..Default::default()
+        }
+    }
+
+    /// E1 + E5b where E5b is healthy (its clock the I/NAV set's own, E1's plus
+    /// BGD(E1,E5b)), E1 alone where the set flags E5b; E1 + E5a adds BGD(E1,E5a).
+    #[test]
+    fn galileo_pairs_take_their_clock_and_health() {
+        let t = GpsTime::new(2111, 346_000.0);
+        let obs = |second: Signal| SatObs {
+            sat: SatId::new(Gnss::Galileo, 11).unwrap(),
+            pseudorange_m: 2.4e7,
+            carrier_cycles: None,
+            doppler_hz: None,
+            cno_dbhz: 45.0,
+            pr_sigma_m: None,
+            lock_time_s: None,
+            second: Some(SecondObs {
+                signal: second,
+                pseudorange_m: 2.4e7 + 5.0,
+                carrier_cycles: None,
+                cno_dbhz: 40.0,
+                pr_sigma_m: None,
+                lock_time_s: None,
+                l1p_code_m: None,
+            }),
+        };
+        let epoch = |second: Signal| {
+            let mut e = EpochObs {
+                time: t,
+                ..Default::default()
+            };
+            e.sats.push(obs(second));
+            e
+        };
+        for (hs, combined) in [(0, true), (1, false)] {
+            let mut nav = NavStore::new();
+            assert!(nav.galileo.insert(galileo_set(hs)));
+            let mut e = epoch(Signal::GalE5b);
+            let pairs = combine_epoch(&mut e, &nav);
+            assert_eq!(pairs[0].is_some(), combined, "E5b HS {hs}");
+            assert_eq!(e.sats[0].second.is_none(), combined);
+            if let Some(c) = pairs[0] {
+                let single = prepare(&obs(Signal::GalE5b), &t, &nav).unwrap();
+                let dual = prepare_combined(&e.sats[0], &c, &t, &nav).unwrap();
+                assert_eq!(dual.iono_free.map(|p| p.as_str()), Some("E1+E5b"));
+                assert!((dual.state.clock_s - single.state.clock_s - 3.0e-9).abs() < 1e-15);
+                let mut e5a = epoch(Signal::GalE5a);
+                let c = combine_epoch(&mut e5a, &nav)[0].unwrap();
+                let dual = prepare_combined(&e5a.sats[0], &c, &t, &nav).unwrap();
+                assert!((dual.state.clock_s - single.state.clock_s - 2.0e-9).abs() < 1e-12);
+            }
+        }
+    }
+
     /// An ionosphere growing by 2 cm/s (L1) for 400 s, seen by a 100-s Hatch filter:
     /// on L1 alone the code-carrier divergence leaves the smoothed code 2 x 0.02 x 100
     /// = 4 m behind; the combination's code and carrier carry no ionosphere, and the
@@ -269,7 +370,7 @@ mod tests {
             let mut l1 = raw.clone();
             single.apply(&mut l1);
             let mut combined = raw;
-            let pairs = combine_epoch(&mut combined);
+            let pairs = combine_epoch(&mut combined, &NavStore::new());
             let seconds: ArrayVec<Option<Signal>, MAX_SV> = pairs.iter().map(|c| c.map(|c| c.pair.second)).collect();
             // from epoch 200 the first satellite is taken on L1 alone: its track restarts
             if k >= 200 {
