@@ -109,7 +109,8 @@ pub struct UntimedEpoch {
 }
 
 /// What a source says happened, in stream order. Observations stay inline (no
-/// box): an epoch is 3 kB, cheaper to move than to allocate.
+/// box): an epoch is 8.5 kB (48 satellites with their second signals), cheaper
+/// to move than to allocate.
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum IngestEvent {
