@@ -69,6 +69,17 @@ fn rtklib_pos(name: &str) -> Vec<Vector3<f64>> {
         .collect()
 }
 
+/// RTKLIB's mean satellite count (the `ns` column) of a `.pos` file in `rtklib/anchor_pos/`.
+fn rtklib_mean_ns(name: &str) -> f64 {
+    let text = std::fs::read_to_string(data(&format!("rtklib/anchor_pos/{name}"))).unwrap();
+    let ns: Vec<f64> = text
+        .lines()
+        .filter(|l| !l.starts_with('%') && !l.trim().is_empty())
+        .map(|l| l.split_whitespace().nth(6).unwrap().parse().unwrap())
+        .collect();
+    ns.iter().sum::<f64>() / ns.len() as f64
+}
+
 fn station(name: &str) -> (&'static str, &'static str, Vector3<f64>) {
     let (_, obs, nav, reference) = real_stations().into_iter().find(|s| s.0 == name).unwrap();
     (obs, nav, reference)
@@ -77,7 +88,7 @@ fn station(name: &str) -> (&'static str, &'static str, Vector3<f64>) {
 /// ESBC (Septentrio, 30 s, 2020-06-25): GPS C1C + C2W, Galileo C1C + C7Q. The
 /// iono-free fix is no worse than RTKLIB EX 2.5.1's `rnx2rtkp` with
 /// `pos1-ionoopt=dual-freq` on the same systems, and with GPS and Galileo its V95
-/// beats GPS-only L1 (measured: 1.63 m against 2.71 m; RTKLIB dual 3.86 m).
+/// beats GPS-only L1 (measured: 1.63 m against 2.71 m; RTKLIB dual 2.18 m).
 #[test]
 fn esbc_dual_frequency_no_worse_than_rtklib_and_better_than_gps_l1() {
     let (obs, nav, arp) = station("ESBC");
@@ -109,7 +120,8 @@ fn esbc_dual_frequency_no_worse_than_rtklib_and_better_than_gps_l1() {
         ("GE dual", &both_dual, "ex_esbc_ge_dual.pos"),
     ] {
         let (h, v) = h95_v95(&ours.fixes, arp);
-        let rtk = rtklib_pos(rtk);
+        let rtk_name = rtk;
+        let rtk = rtklib_pos(rtk_name);
         let (rh, rv) = h95_v95(&rtk, arp);
         eprintln!(
             "ESBC {name}: ours {}/{} fixes H95 {h:.3} V95 {v:.3} signals {:?}; RTKLIB {} fixes H95 {rh:.3} V95 {rv:.3}",
@@ -120,6 +132,13 @@ fn esbc_dual_frequency_no_worse_than_rtklib_and_better_than_gps_l1() {
         );
         assert_eq!((ours.fixes.len(), rtk.len()), (2880, 2880), "{name}");
         assert!(h <= rh && v <= rv, "{name}: ours H95 {h} V95 {v}, RTKLIB {rh} {rv}");
+        // RTKLIB's navsys is a bit mask (GPS 1, SBAS 2, Galileo 8): its run did use
+        // Galileo (measured: 10.6 satellites GPS alone, 18.5 with Galileo)
+        let ns = rtklib_mean_ns(rtk_name);
+        assert!(
+            if name == "GE dual" { ns > 17.0 } else { ns < 11.0 },
+            "{rtk_name}: {ns} satellites"
+        );
         if name == "GE dual" {
             assert!(v < 0.7 * l1v, "{name}: V95 {v} against GPS L1's {l1v}");
         } else {
