@@ -86,7 +86,7 @@ impl Signal {
     /// The u-blox RXM-RAWX signal of (gnssId's system, sigId), if the engine reads it
     /// (u-blox F9/X20 interface description, "GNSS signal identifiers": GPS 0 L1C/A,
     /// 3 L2 CL, 4 L2 CM, 6 L5 I, 7 L5 Q; Galileo 0 E1 C, 1 E1 B, 3 E5a I, 4 E5a Q,
-    /// 5 E5b I, 6 E5b Q).
+    /// 5 E5b I, 6 E5b Q; RTKLIB's ublox.c reads them alike).
     pub fn from_ubx(gnss: Gnss, sig_id: u8) -> Option<Signal> {
         Some(match (gnss, sig_id) {
             (Gnss::Gps, 0) => Signal::GpsL1ca,
