@@ -168,6 +168,7 @@ impl Sample {
                     cno_dbhz: 0.0,
                     pr_sigma_m: None,
                     state,
+                    iono_free: None,
                 };
                 // the live model: direction, mask, and the single-frequency sigmas
                 let mut a = atmosphere(&p, &rx, Some(&iono), &study.solver.model).ok()?;

@@ -6,6 +6,7 @@ pub mod clock;
 pub mod correlation;
 pub mod filter;
 pub mod iono_field;
+pub mod iono_free;
 pub mod measurement;
 pub mod noise;
 pub mod oscillator;

@@ -400,6 +400,7 @@ mod tests {
                 cno_dbhz: 45.0,
                 pr_sigma_m: None,
                 state: sat,
+                iono_free: None,
             });
             sats.push(SatObs {
                 sat: id,
@@ -409,6 +410,7 @@ mod tests {
                 cno_dbhz: 45.0,
                 pr_sigma_m: None,
                 lock_time_s: None,
+                second: None,
             });
             los_all.push(los);
         }
