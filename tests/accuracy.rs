@@ -151,7 +151,7 @@ fn esbc_galileo_beside_gps_beats_gps_alone() {
     assert!(bv <= 0.8 * gv && bh <= 0.8 * gh, "V95 {bv} vs {gv}, H95 {bh} vs {gh}");
     // RTKLIB EX 2.5.1 single point, same systems, broadcast ionosphere, Saastamoinen,
     // 5 deg (tests/data/PROVENANCE.md): GPS H95 2.30 V95 3.43 m, GPS + Galileo
-    // H95 2.56 V95 3.36 m
+    // H95 2.10 V95 2.93 m
     for (name, ours) in [("g", (gh, gv)), ("ge", (bh, bv))] {
         let rtk = rtklib_pos(&format!("ex_esbc_{name}_single.pos"));
         let (rh, rv) = h95_v95(&rtk, arp);
