@@ -4,8 +4,9 @@
 
 use coastnav_core::gnss::sat_id::{Gnss, SatId};
 use coastnav_core::integrity::araim::{mhss, AraimConfig, AraimRow, RowKind, MAX_ROWS};
+use coastnav_core::nav::wls::{clock_design, design_of};
+use nalgebra::Vector3;
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
-use nalgebra::Vector5;
 
 /// Azimuth and elevation, deg, of ten satellites, and a post-fit residual, m.
 const SKY: [(f64, f64, f64); 10] = [
@@ -50,12 +51,9 @@ fn with_clock(sky: Vec<(f64, f64, f64)>) -> Vec<AraimRow> {
             // a DO-229-like sigma growing towards the horizon
             let sigma_m = 0.8 + 2.0 * (-el_deg / 15.0).exp();
             AraimRow {
-                g_enu: Vector5::new(
-                    -el.cos() * az.sin(),
-                    -el.cos() * az.cos(),
-                    -el.sin(),
-                    1.0,
-                    if bench_sat(i).is_gps() { 0.0 } else { 1.0 },
+                g_enu: design_of(
+                    &Vector3::new(el.cos() * az.sin(), el.cos() * az.cos(), el.sin()),
+                    bench_sat(i).gnss(),
                 ),
                 sigma_w_m: sigma_m,
                 sigma_int_m: sigma_m,
@@ -67,7 +65,7 @@ fn with_clock(sky: Vec<(f64, f64, f64)>) -> Vec<AraimRow> {
         })
         .collect();
     rows.push(AraimRow {
-        g_enu: Vector5::new(0.0, 0.0, 0.0, 1.0, 0.0),
+        g_enu: clock_design(),
         sigma_w_m: 1.5,
         sigma_int_m: 1.5,
         sigma_acc_m: 1.5,

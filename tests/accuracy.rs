@@ -16,8 +16,8 @@ use common::{data, hv_errors, quantile};
 struct Run {
     epochs: usize,
     fixes: Vec<Vector3<f64>>,
-    /// Satellites used per fix, by system: (GPS, Galileo).
-    used: Vec<(usize, usize)>,
+    /// Satellites used per fix, by system: (GPS, Galileo, BeiDou).
+    used: Vec<(usize, usize, usize)>,
 }
 
 fn replay(obs: &str, nav: &str, mask_deg: f64) -> Run {
@@ -36,7 +36,7 @@ fn replay_systems(obs: &str, nav: &str, mask_deg: f64, systems: GnssSet) -> Run 
         if let Ok(f) = &s.outcome.fix {
             fixes.push(f.ecef_m);
             let count = |g: Gnss| f.rows.iter().filter(|r| r.sat.gnss() == g).count();
-            used.push((count(Gnss::Gps), count(Gnss::Galileo)));
+            used.push((count(Gnss::Gps), count(Gnss::Galileo), count(Gnss::Beidou)));
         }
         Ok(())
     })
@@ -71,6 +71,13 @@ fn rtklib_pos(name: &str) -> Vec<Vector3<f64>> {
             Vector3::new(v[0], v[1], v[2])
         })
         .collect()
+}
+
+/// The median over the fixes of one system's count of satellites used.
+fn median_used(r: &Run, pick: fn(&(usize, usize, usize)) -> usize) -> usize {
+    let mut v: Vec<usize> = r.used.iter().map(pick).collect();
+    v.sort_unstable();
+    v[v.len() / 2]
 }
 
 /// ZIMM (IGS, Zimmerwald) on 2021-01-01 with CBW1's broadcast nav; reference from
@@ -132,11 +139,7 @@ fn esbc_galileo_beside_gps_beats_gps_alone() {
     let gps = replay_systems(obs, nav, 5.0, GnssSet::of(&[Gnss::Gps]));
     let both = replay(obs, nav, 5.0);
     let ((gh, gv), (bh, bv)) = (h95_v95(&gps.fixes, arp), h95_v95(&both.fixes, arp));
-    let median = |r: &Run, pick: fn(&(usize, usize)) -> usize| {
-        let mut v: Vec<usize> = r.used.iter().map(pick).collect();
-        v.sort_unstable();
-        v[v.len() / 2]
-    };
+    let median = |r: &Run, pick: fn(&(usize, usize, usize)) -> usize| median_used(r, pick);
     let (gal, gps_in_both) = (median(&both, |u| u.1), median(&both, |u| u.0));
     eprintln!(
         "ESBC: GPS alone H95 {gh:.3} V95 {gv:.3}; GPS + Galileo H95 {bh:.3} V95 {bv:.3}, \
@@ -230,4 +233,33 @@ fn geodetic_output_of_zimm_fix() {
     assert!((lla.lat_deg() - 46.877_1).abs() < 1e-4);
     assert!((lla.lon_deg() - 7.465_3).abs() < 1e-4);
     assert!((lla.height_m - 956.3).abs() < 5.0, "{}", lla.height_m);
+}
+
+/// ESBC's BeiDou B1I (RINEX `C2I`) beside GPS L1 C/A and Galileo E1
+/// (`solver.constellations = ["gps", "galileo", "beidou"]`): a third of the
+/// satellites more, the day's H95/V95 against the station no worse than RTKLIB's
+/// single point with the same systems (`pos1-navsys=41`: GPS 1 + Galileo 8 +
+/// BeiDou 32; tests/data/PROVENANCE.md), measured in the same run.
+#[test]
+fn esbc_beidou_beside_gps_and_galileo_no_worse_than_rtklib() {
+    let (obs, nav) = (
+        "nav-solutions_data/ESBC00DNK_R_20201770000_01D_30S_MO.crx.gz",
+        "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz",
+    );
+    let marker = Vector3::new(3582105.291, 532589.7313, 5232754.8054);
+    let arp = marker + EnuFrame::at(marker).rot.row(2).transpose() * 0.216;
+    let three = replay_systems(obs, nav, 5.0, GnssSet::of(&[Gnss::Gps, Gnss::Galileo, Gnss::Beidou]));
+    let (h, v) = h95_v95(&three.fixes, arp);
+    let rtk = rtklib_pos("ex_esbc_gec_single.pos");
+    let (rh, rv) = h95_v95(&rtk, arp);
+    let used = |pick: fn(&(usize, usize, usize)) -> usize| median_used(&three, pick);
+    let (g, e, c) = (used(|u| u.0), used(|u| u.1), used(|u| u.2));
+    eprintln!(
+        "ESBC GPS + Galileo + BeiDou: H95 {h:.3} V95 {v:.3}, median {g} + {e} + {c} satellites; \
+         RTKLIB {} fixes H95 {rh:.3} V95 {rv:.3}",
+        rtk.len()
+    );
+    assert_eq!((three.fixes.len(), rtk.len()), (2880, 2880));
+    assert!(c >= 1, "{c} BeiDou satellites");
+    assert!(h <= rh && v <= rv, "ours H95 {h} V95 {v}, RTKLIB {rh} {rv}");
 }

@@ -67,7 +67,7 @@ fn coldstart_uses_galileo_beside_gps() {
     let isb: Vec<f64> = late
         .iter()
         .filter_map(|s| s.outcome.fix.as_ref().ok())
-        .map(|f| f.isb_gal_m)
+        .map(|f| f.isb_of_m(Gnss::Galileo))
         .collect();
     let steps = median(isb.windows(2).map(|w| (w[1] - w[0]).abs()).collect());
     assert!(steps < 0.3, "median epoch-to-epoch ISB change {steps} m");

@@ -8,13 +8,13 @@ use std::path::Path;
 use coastnav_core::gnss::constants::C_MPS;
 use coastnav_core::gnss::geodesy::EnuFrame;
 use coastnav_core::ingest::ubx::UbxDecoder;
-use coastnav_core::nav::wls::design_row;
+use coastnav_core::nav::wls::{design_row, UnkMatrix};
 use coastnav_core::obs::IngestEvent;
 use coastnav_core::replay::{Replay, ReplayOptions};
 use coastnav_sim::generate::{simulate, SimOutput};
 use coastnav_sim::scenario::Scenario;
 use coastnav_sim::truth::Truth;
-use nalgebra::{Matrix5, Vector3};
+use nalgebra::Vector3;
 
 fn scenario(text: &str) -> Scenario {
     let s: Scenario = toml::from_str(text).unwrap();
@@ -162,7 +162,7 @@ fn static_tcxo_errors_match_the_configured_noise() {
         let enu = frame.enu_of_point(&f.ecef_m);
         h2_obs += enu.x * enu.x + enu.y * enu.y;
         // sandwich: (G'WG)^-1 G'W S W G (G'WG)^-1 with S the simulator's sigmas
-        let mut inner = Matrix5::zeros();
+        let mut inner = UnkMatrix::zeros();
         for row in &f.rows {
             let sim_sigma = rec.sats.iter().find(|s| s.prn == row.sat.prn()).unwrap().sigma_m;
             let g = design_row(row);

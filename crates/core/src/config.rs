@@ -15,7 +15,9 @@ use crate::nav::measurement::ModelConfig;
 use crate::nav::wls::WlsConfig;
 
 /// The systems the measurement model knows (signals, ephemerides, biases).
-pub const SOLVED: GnssSet = GnssSet::of(&[Gnss::Gps, Gnss::Galileo]);
+pub const SOLVED: GnssSet = GnssSet::of(&[Gnss::Gps, Gnss::Galileo, Gnss::Beidou]);
+/// The systems solved with unless configured otherwise.
+pub const DEFAULT_CONSTELLATIONS: GnssSet = GnssSet::of(&[Gnss::Gps, Gnss::Galileo]);
 
 /// Settings of the solver.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, Deserialize)]
@@ -50,7 +52,7 @@ pub struct SolverConfig {
 impl Default for SolverConfig {
     fn default() -> Self {
         SolverConfig {
-            constellations: SOLVED,
+            constellations: DEFAULT_CONSTELLATIONS,
             frequencies: Frequencies::Single,
             model: ModelConfig::default(),
             max_gdop: 30.0,
@@ -79,14 +81,14 @@ impl SolverConfig {
             return Err(ConfigError::InvalidText {
                 key: k.key("constellations"),
                 value: list(),
-                why: format!("`{}` is not solved with yet (gps, galileo are)", g.as_str()),
+                why: format!("`{}` is not solved with yet (gps, galileo, beidou are)", g.as_str()),
             });
         }
         if self.constellations.is_empty() {
             return Err(ConfigError::InvalidText {
                 key: k.key("constellations"),
                 value: list(),
-                why: "names no system (gps, galileo)".into(),
+                why: "names no system (gps, galileo, beidou)".into(),
             });
         }
         // GDOP is never below ~1.5 (four satellites at best); RTKLIB's MAXGDOP is 30

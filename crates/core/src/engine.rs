@@ -2,7 +2,6 @@
 //! daemon and the simulator. select -> prepare -> solve -> report.
 
 use arrayvec::ArrayVec;
-use nalgebra::Vector5;
 
 use crate::config::SolverConfig;
 use crate::exclusion::{detect_and_exclude, normalised_prediction_residual, Checked, Excluded, HoldOut};
@@ -20,7 +19,7 @@ use crate::nav::noise::NoiseScale;
 use crate::nav::oscillator::{Oscillator, OscillatorError};
 use crate::nav::smoothing::Smoother;
 use crate::nav::velocity::{self, NoVelocity, VelocityFix};
-use crate::nav::wls::{solve, NoFix, Prior, Rejections, WlsFix, ISB_GAL};
+use crate::nav::wls::{solve, NoFix, Prior, Rejections, UnkVector, WlsFix, CLOCK};
 use crate::obs::{EpochObs, MAX_SV};
 
 /// What the engine says about one satellite of the epoch.
@@ -122,8 +121,8 @@ pub struct Engine {
     raim: RaimTables,
     smoother: Smoother,
     filter: Option<ClockFilter>,
-    /// Last solution [x, y, z, c dt, ISB]: the next Gauss-Newton start.
-    last: Option<Vector5<f64>>,
+    /// Last solution [x, y, z, c dt, ISB...]: the next Gauss-Newton start.
+    last: Option<UnkVector>,
     held_out: HoldOut,
     /// The learnt scale of the reported accuracy sigmas, and whether it was learnt
     /// with the broadcast ionosphere.
@@ -480,8 +479,13 @@ impl Engine {
         let mut prior = filter.prior(&pred);
         let anomaly_sigmas = filter.config().anomaly_sigmas;
         let start = match self.last {
-            Some(last) => Vector5::new(pred.x[0], pred.x[1], pred.x[2], prior.mean[3], last[ISB_GAL]),
-            None => Vector5::zeros(),
+            Some(last) => {
+                let mut x = last;
+                x.fixed_rows_mut::<3>(0).copy_from(&pred.x.fixed_rows::<3>(0));
+                x[CLOCK] = prior.mean[CLOCK];
+                x
+            }
+            None => UnkVector::zeros(),
         };
         let cfg = &self.cfg;
         let solve_with = |prior: &Prior, rejected: &mut Rejections| {
@@ -607,13 +611,13 @@ impl Engine {
 
     fn solve_from(
         &self,
-        start: Option<Vector5<f64>>,
+        start: Option<UnkVector>,
         prepared: &[Prepared],
         obs: &EpochObs,
         nav: &NavStore,
         rejected: &mut Rejections,
     ) -> Result<WlsFix, NoFix> {
-        let start = start.unwrap_or_else(Vector5::zeros);
+        let start = start.unwrap_or_else(UnkVector::zeros);
         solve_epoch(&self.cfg, start, prepared, obs, nav, None, rejected)
     }
 }
@@ -621,7 +625,7 @@ impl Engine {
 /// The epoch's fix from `start` = [x, y, z, c dt], with or without a prior.
 fn solve_epoch(
     cfg: &SolverConfig,
-    start: Vector5<f64>,
+    start: UnkVector,
     prepared: &[Prepared],
     obs: &EpochObs,
     nav: &NavStore,

@@ -13,7 +13,7 @@ use crate::gnss::time::GpsTime;
 use crate::integrity::araim::{protection, AraimUnavailable, RowKind};
 use crate::integrity::raim::{raim, Integrity, Protection, RaimTables, Suspect};
 use crate::nav::measurement::Row;
-use crate::nav::wls::{design_row, isb_prior, Prior, WlsFix, CLOCK, ISB_GAL};
+use crate::nav::wls::{clock_terms_m, design_row, isb_prior, Prior, WlsFix};
 use crate::obs::MAX_SV;
 
 /// The rows excluded at one epoch (at most two: `RaimConfig::max_exclusions`).
@@ -209,5 +209,5 @@ pub fn normalised_prediction_residual(fix: &WlsFix, row: &Row) -> f64 {
     let g = design_row(row);
     let fix_var = info.try_inverse().map_or(f64::INFINITY, |cov| g.dot(&(cov * g)));
     let var = row.sigma_acc_m * row.sigma_acc_m + fix_var;
-    (row.prefit_m - g[CLOCK] * fix.clock_bias_m - g[ISB_GAL] * fix.isb_gal_m) / var.sqrt()
+    (row.prefit_m - clock_terms_m(&g, &fix.unknowns())) / var.sqrt()
 }

@@ -3,6 +3,7 @@
 
 use arrayvec::ArrayVec;
 
+use crate::gnss::beidou::BdsEphemeris;
 use crate::gnss::corrections::{KlobucharParams, UtcParams};
 use crate::gnss::ephemeris::GpsEphemeris;
 use crate::gnss::galileo::GalEphemeris;
@@ -117,6 +118,7 @@ pub enum IngestEvent {
     Observations(EpochObs),
     Ephemeris(GpsEphemeris),
     GalEphemeris(GalEphemeris),
+    BdsEphemeris(BdsEphemeris),
     Iono(KlobucharParams),
     Utc(UtcParams),
     ReceiverFix(ReceiverFix),

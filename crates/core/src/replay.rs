@@ -104,6 +104,9 @@ impl Replay {
             for e in data.galileo {
                 nav.galileo.insert(e);
             }
+            for e in data.beidou {
+                nav.beidou.insert(e);
+            }
             nav.iono = nav.iono.or(data.iono);
             nav.utc = nav.utc.or(data.utc);
             leap_hint = leap_hint.or(data.leap_s);

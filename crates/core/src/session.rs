@@ -102,6 +102,9 @@ impl Session {
             IngestEvent::GalEphemeris(e) => {
                 self.nav.galileo.insert(e);
             }
+            IngestEvent::BdsEphemeris(e) => {
+                self.nav.beidou.insert(e);
+            }
             IngestEvent::Iono(k) => self.nav.iono = Some(k),
             IngestEvent::Utc(u) => self.nav.utc = Some(u),
             IngestEvent::ReceiverFix(f) => {

@@ -4,6 +4,7 @@
 
 use nalgebra::Vector3;
 
+use super::beidou::{bds_store, BdsStore};
 use super::constants::{F_REL_S_PER_SQRT_M, MAX_GPS_PRN, MU_M3PS2, OMEGA_E_RADPS};
 use super::corrections::{KlobucharParams, UtcParams};
 use super::galileo::{GalNavSource, GalStore};
@@ -404,14 +405,21 @@ const MAX_EPH_PER_PRN: usize = 48;
 
 /// Everything broadcast that the solver needs: ephemerides per PRN (with the
 /// selection rule), the Klobuchar coefficients and the UTC parameters; the
-/// Galileo sets beside the GPS ones.
-#[derive(Debug, Clone, Default)]
+/// Galileo and BeiDou sets beside the GPS ones.
+#[derive(Debug, Clone)]
 pub struct NavStore {
     by_prn: Vec<Vec<GpsEphemeris>>,
     pub galileo: GalStore,
+    pub beidou: BdsStore,
     pub iono: Option<KlobucharParams>,
     pub utc: Option<UtcParams>,
     rejected: u64,
+}
+
+impl Default for NavStore {
+    fn default() -> Self {
+        NavStore::new()
+    }
 }
 
 impl NavStore {
@@ -419,6 +427,7 @@ impl NavStore {
         NavStore {
             by_prn: vec![Vec::new(); MAX_GPS_PRN as usize + 1],
             galileo: GalStore::new(),
+            beidou: bds_store(),
             iono: None,
             utc: None,
             rejected: 0,
@@ -435,6 +444,8 @@ impl NavStore {
                 .galileo
                 .select(sat.prn(), GalNavSource::Inav, t_rx)?
                 .state_at_transmit(t_rx, pr_m)),
+            // BDT = GPST - 14 s and the GEOs' frame are the set's own (`gnss::beidou`)
+            Gnss::Beidou => Ok(self.beidou.select(sat.prn(), t_rx)?.state_at_transmit(t_rx, pr_m)),
             _ => Err(EphemerisIssue::NoEphemeris),
         }
     }

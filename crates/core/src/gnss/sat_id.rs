@@ -140,6 +140,16 @@ impl GnssSet {
     pub const fn is_empty(self) -> bool {
         self.0 == 0
     }
+
+    /// This set and `g`.
+    pub const fn with(self, g: Gnss) -> GnssSet {
+        GnssSet(self.0 | 1 << g as u8)
+    }
+
+    /// How many systems.
+    pub const fn len(self) -> usize {
+        self.0.count_ones() as usize
+    }
 }
 
 impl Serialize for GnssSet {
@@ -294,6 +304,8 @@ mod tests {
         );
         assert!(serde_json::from_str::<GnssSet>(r#"["navic"]"#).is_err());
         assert!(GnssSet::default().is_empty());
+        assert_eq!(s.with(Gnss::Beidou).len(), 3);
+        assert_eq!(s.with(Gnss::Gps), s);
     }
 
     #[test]

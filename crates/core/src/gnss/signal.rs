@@ -1,6 +1,6 @@
 //! The signals the engine measures with, and their carrier frequencies.
 
-use super::constants::L1_HZ;
+use super::constants::{C_MPS, L1_HZ};
 use super::sat_id::Gnss;
 
 /// GPS L2, Hz (IS-GPS-200 3.3.1.1: 120 x 10.23 MHz).
@@ -9,6 +9,8 @@ pub const L2_HZ: f64 = 1_227.60e6;
 pub const L5_HZ: f64 = 1_176.45e6;
 /// Galileo E5b, Hz (OS SIS ICD 2.3: 118 x 10.23 MHz).
 pub const E5B_HZ: f64 = 1_207.14e6;
+/// BeiDou B1I, Hz (BDS-SIS-ICD-B1I-3.0, 3.1: 1561.098 MHz, 152.6 x 10.23 MHz).
+pub const B1I_HZ: f64 = 1_561.098e6;
 
 /// One ranging signal of one system.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -28,6 +30,8 @@ pub enum Signal {
     GalE1,
     GalE5a,
     GalE5b,
+    /// BeiDou B1I (D1 from the MEO/IGSO satellites, D2 from the GEOs).
+    BdsB1i,
 }
 
 impl Signal {
@@ -35,6 +39,7 @@ impl Signal {
     pub fn primary(gnss: Gnss) -> Signal {
         match gnss {
             Gnss::Galileo => Signal::GalE1,
+            Gnss::Beidou => Signal::BdsB1i,
             _ => Signal::GpsL1ca,
         }
     }
@@ -45,7 +50,21 @@ impl Signal {
             Signal::GpsL2c | Signal::GpsL2p => L2_HZ,
             Signal::GpsL5 | Signal::GalE5a => L5_HZ,
             Signal::GalE5b => E5B_HZ,
+            Signal::BdsB1i => B1I_HZ,
         }
+    }
+
+    /// The carrier's wavelength, m.
+    pub fn wavelength_m(self) -> f64 {
+        C_MPS / self.freq_hz()
+    }
+
+    /// The first-order ionospheric delay on this signal over that on L1, (f_L1/f)^2:
+    /// the Klobuchar model gives L1's (IS-GPS-200 20.3.3.5.2.5), the delay goes with
+    /// 1/f^2 (1.0184 for B1I).
+    pub fn iono_factor(self) -> f64 {
+        let r = L1_HZ / self.freq_hz();
+        r * r
     }
 
     /// The name the JSON line gives it (`sats[].signal`).
@@ -59,6 +78,7 @@ impl Signal {
             Signal::GalE1 => "E1",
             Signal::GalE5a => "E5a",
             Signal::GalE5b => "E5b",
+            Signal::BdsB1i => "B1I",
         }
     }
 
@@ -79,6 +99,7 @@ impl Signal {
     pub fn gnss(self) -> Gnss {
         match self {
             Signal::GalE1 | Signal::GalE5a | Signal::GalE5b => Gnss::Galileo,
+            Signal::BdsB1i => Gnss::Beidou,
             _ => Gnss::Gps,
         }
     }
@@ -86,7 +107,7 @@ impl Signal {
     /// The u-blox RXM-RAWX signal of (gnssId's system, sigId), if the engine reads it
     /// (u-blox F9/X20 interface description, "GNSS signal identifiers": GPS 0 L1C/A,
     /// 3 L2 CL, 4 L2 CM, 6 L5 I, 7 L5 Q; Galileo 0 E1 C, 1 E1 B, 3 E5a I, 4 E5a Q,
-    /// 5 E5b I, 6 E5b Q; RTKLIB's ublox.c reads them alike).
+    /// 5 E5b I, 6 E5b Q; BeiDou 0 B1I D1, 1 B1I D2; RTKLIB's ublox.c reads them alike).
     pub fn from_ubx(gnss: Gnss, sig_id: u8) -> Option<Signal> {
         Some(match (gnss, sig_id) {
             (Gnss::Gps, 0) => Signal::GpsL1ca,
@@ -95,6 +116,7 @@ impl Signal {
             (Gnss::Galileo, 0 | 1) => Signal::GalE1,
             (Gnss::Galileo, 3 | 4) => Signal::GalE5a,
             (Gnss::Galileo, 5 | 6) => Signal::GalE5b,
+            (Gnss::Beidou, 0 | 1) => Signal::BdsB1i,
             _ => return None,
         })
     }
@@ -179,7 +201,12 @@ mod tests {
         assert_eq!(Signal::from_ubx(Gnss::Galileo, 3), Some(Signal::GalE5a));
         assert_eq!(Signal::from_ubx(Gnss::Galileo, 6), Some(Signal::GalE5b));
         assert_eq!(Signal::from_ubx(Gnss::Galileo, 8), None); // E6
-        assert_eq!(Signal::from_ubx(Gnss::Beidou, 0), None);
+        assert_eq!(Signal::from_ubx(Gnss::Beidou, 0), Some(Signal::BdsB1i));
+        assert_eq!(Signal::from_ubx(Gnss::Beidou, 1), Some(Signal::BdsB1i));
+        assert_eq!(Signal::from_ubx(Gnss::Beidou, 2), None); // B2I
+        assert_eq!(Signal::primary(Gnss::Beidou), Signal::BdsB1i);
+        assert!((Signal::BdsB1i.iono_factor() - 1.018_43).abs() < 1e-5);
+        assert_eq!(Signal::GpsL1ca.iono_factor(), 1.0);
         assert_eq!(Signal::GpsL1ca.pair_str(Signal::GpsL2p), "L1CA+L2P");
         assert_eq!(Signal::GalE1.pair_str(Signal::GalE5a), "E1+E5a");
     }

@@ -13,6 +13,7 @@ use crate::gnss::galileo::inav::{InavCounts, InavDecoder, InavOutput};
 use crate::gnss::galileo::{GalEphemeris, GalStore};
 use crate::gnss::lnav::{LnavDecoder, LnavOutput, LnavStats};
 use crate::gnss::store::SetStore;
+use crate::obs::IngestEvent;
 
 pub use crate::ubx::GNSS_GPS;
 pub const GNSS_SBAS: u8 = 1;
@@ -136,8 +137,8 @@ impl NavMessages {
     }
 
     /// A frame of another system: decoded when its signal's message is supported here.
-    /// `gps_week`: the receiver's week, when known. Returns a Galileo set this frame
-    /// completed and stored (the systems the engine solves with beyond GPS).
+    /// `gps_week`: the receiver's week, when known. Returns a Galileo or BeiDou set
+    /// this frame completed and stored (the systems the engine solves with beyond GPS).
     pub fn push(
         &mut self,
         gnss_id: u8,
@@ -145,16 +146,16 @@ impl NavMessages {
         sv_id: u8,
         words: &[u32],
         gps_week: Option<u32>,
-    ) -> Option<GalEphemeris> {
+    ) -> Option<IngestEvent> {
         match gnss_id {
             GNSS_GALILEO if SIG_GAL_INAV.contains(&sig_id) => {
                 self.count(gnss_id, true);
-                return self.galileo_inav(sv_id, words, gps_week);
+                return self.galileo_inav(sv_id, words, gps_week).map(IngestEvent::GalEphemeris);
             }
             GNSS_GALILEO if sig_id == SIG_GAL_FNAV => {
                 self.count(gnss_id, true);
                 match self.fnav.push(sv_id, words, gps_week) {
-                    Ok(Some(e)) => return self.galileo.insert(e).then_some(e),
+                    Ok(Some(e)) => return self.galileo.insert(e).then_some(IngestEvent::GalEphemeris(e)),
                     Ok(None) => {}
                     Err(e) => tracing::debug!(sv_id, error = %e, "F/NAV page rejected"),
                 }
@@ -162,9 +163,7 @@ impl NavMessages {
             GNSS_BEIDOU if SIG_BDS_D1D2.contains(&sig_id) => {
                 self.count(gnss_id, true);
                 match self.bds.push(sv_id, words) {
-                    Ok(Some(e)) => {
-                        self.beidou.insert(e);
-                    }
+                    Ok(Some(e)) => return self.beidou.insert(e).then_some(IngestEvent::BdsEphemeris(e)),
                     Ok(None) => {}
                     Err(e) => tracing::debug!(sv_id, error = %e, "BeiDou subframe rejected"),
                 }

@@ -70,13 +70,14 @@ pub struct UbxCounts {
 const SIG_GAL_E1: [u8; 2] = [0, 1];
 
 /// The satellite of a RAWX measurement on a signal the engine solves with (GPS L1
-/// C/A, Galileo E1: both at 1575.42 MHz), `None` for any other signal or an svId
-/// outside its system's range.
+/// C/A, Galileo E1: both at 1575.42 MHz; BeiDou B1I, sigId 0 D1 or 1 D2), `None`
+/// for any other signal or an svId outside its system's range.
 fn solved_sat(m: &ublox::rxm_rawx::RxmRawxInfoRef<'_>) -> Option<SatId> {
     let gnss = Gnss::from_ubx(m.gnss_id())?;
     let solved = match gnss {
         Gnss::Gps => m.reserved2() == SIG_GPS_L1CA,
         Gnss::Galileo => SIG_GAL_E1.contains(&m.reserved2()),
+        Gnss::Beidou => Signal::from_ubx(gnss, m.reserved2()) == Some(Signal::BdsB1i),
         _ => false,
     };
     solved.then(|| SatId::new(gnss, m.sv_id())).flatten()
@@ -403,8 +404,8 @@ impl State<'_> {
         let words: ArrayVec<u32, 16> = s.dwrd().take(16).collect();
         if s.gnss_id() != GNSS_GPS {
             let new = self.nav.push(s.gnss_id(), s.reserved1(), s.sv_id(), &words, *self.week);
-            // the engine solves with Galileo: a new set goes to its store too
-            out.extend(new.map(IngestEvent::GalEphemeris));
+            // the engine solves with Galileo and BeiDou: a new set goes to its store too
+            out.extend(new);
             return;
         }
         // L2C/L5 frames carry CNAV, not LNAV (counted as unsupported)

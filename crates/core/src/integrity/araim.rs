@@ -9,14 +9,16 @@
 //! and at most one clock row; static matrices and ArrayVecs only (no allocation).
 
 use arrayvec::ArrayVec;
-use nalgebra::{Matrix3, Matrix5, Vector3, Vector5};
+use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::stats::{normal_q_fast, normal_q_inv_fast, normal_q_inv_rough, NORMAL_Q_INV_ROUGH_ERR};
 use crate::check::{ConfigError, Keys};
-use crate::gnss::sat_id::{Gnss, SatId};
+use crate::gnss::sat_id::{Gnss, GnssSet, SatId};
 use crate::nav::measurement::Row;
-use crate::nav::wls::{design_row, isb_prior, ClockVar, Prior, WlsFix, CLOCK, ISB_GAL};
+use crate::nav::wls::{
+    clock_design, design_of, isb_prior, unknowns_of, ClockVar, Prior, UnkMatrix, UnkVector, WlsFix, CLOCK,
+};
 use crate::obs::MAX_SV;
 
 /// Rows at most: every satellite and the clock prior.
@@ -46,6 +48,10 @@ pub struct AraimConfig {
     /// published. With GPS beside it the fault is monitored (the subset without
     /// Galileo); alone, it is not, and then no epoch has protection levels.
     pub p_const_galileo: f64,
+    /// The same for BeiDou: 1e-4, as Galileo's (WG-C's conservative value for a
+    /// constellation without published commitments; BeiDou publishes none in its
+    /// open service performance standard, B1I 3.0).
+    pub p_const_beidou: f64,
     /// Prior probability that the clock-prior row is faulted, e.g. an oscillator jump
     /// (ours, not the ADD's: 1e-5, as likely as one satellite).
     pub p_clock: f64,
@@ -72,6 +78,7 @@ impl Default for AraimConfig {
             p_sat: 1e-5,
             p_const: 1e-8,
             p_const_galileo: 1e-4,
+            p_const_beidou: 1e-4,
             p_clock: 1e-5,
             p_thres: 8e-8,
             p_hmi_vert: 9.8e-8,
@@ -98,6 +105,12 @@ impl AraimConfig {
             "p_const_galileo",
             self.p_const_galileo,
             (0.0..1.0).contains(&self.p_const_galileo),
+            prior,
+        )?;
+        k.check(
+            "p_const_beidou",
+            self.p_const_beidou,
+            (0.0..1.0).contains(&self.p_const_beidou),
             prior,
         )?;
         k.check("p_clock", self.p_clock, (0.0..1.0).contains(&self.p_clock), prior)?;
@@ -140,10 +153,10 @@ pub enum RowKind {
 /// One linearised row in the local frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AraimRow {
-    /// d(row)/d[east, north, up, clock, ISB]: [-los_e, -los_n, -los_u, 1, 1 for
-    /// Galileo] for a satellite (los: unit vector receiver to satellite),
-    /// [0, 0, 0, 1, 0] for the clock.
-    pub g_enu: Vector5<f64>,
+    /// d(row)/d[east, north, up, clock, ISB...]: [-los_e, -los_n, -los_u, 1, 1 in
+    /// its system's bias] for a satellite (los: unit vector receiver to satellite,
+    /// [`design_of`]), [0, 0, 0, 1, 0...] for the clock ([`clock_design`]).
+    pub g_enu: UnkVector,
     /// The estimate's weight, and the integrity (protection levels) and accuracy
     /// (separation sigmas, thresholds) sigmas, m.
     pub sigma_w_m: f64,
@@ -215,7 +228,7 @@ pub fn protection(fix: &WlsFix, prior: Option<&Prior>, cfg: &AraimConfig) -> Res
 pub fn satellite_row(r: &Row, rot: &Matrix3<f64>, residual_m: f64, cfg: &AraimConfig) -> AraimRow {
     let los_enu = rot * r.los;
     AraimRow {
-        g_enu: Vector5::new(-los_enu.x, -los_enu.y, -los_enu.z, 1.0, design_row(r)[ISB_GAL]),
+        g_enu: design_of(&los_enu, r.sat.gnss()),
         sigma_w_m: r.sigma_w_m,
         sigma_int_m: r.sigma_m,
         sigma_acc_m: r.sigma_acc_m,
@@ -228,7 +241,7 @@ pub fn satellite_row(r: &Row, rot: &Matrix3<f64>, residual_m: f64, cfg: &AraimCo
 /// The filter's predicted clock as an MHSS row: its variances and prior - estimate.
 pub fn clock_row(var: &ClockVar, residual_m: f64) -> AraimRow {
     AraimRow {
-        g_enu: Vector5::new(0.0, 0.0, 0.0, 1.0, 0.0),
+        g_enu: clock_design(),
         sigma_w_m: var.w_m2.sqrt(),
         sigma_int_m: var.int_m2.sqrt(),
         sigma_acc_m: var.acc_m2.sqrt(),
@@ -360,10 +373,12 @@ fn fault_modes(rows: &[AraimRow], cfg: &AraimConfig) -> (ArrayVec<Mode, MAX_MODE
 /// system), its prior the system's P_const. One system alone: its fault leaves the
 /// clock row at most, which cannot fix a position, so the ADD's unmonitorable-mode
 /// rule leaves it out. Left out too: a constellation fault together with any
-/// other fault (bounded by P_const x P(at least one other row faulted)).
+/// other fault (bounded by P_const x P(at least one other row faulted)), and two
+/// constellations at once (P_const,i x P_const,j).
 fn constellation_modes(rows: &[AraimRow], cfg: &AraimConfig) -> (ArrayVec<Mode, MAX_MODES>, f64) {
     let p_const = |g: Gnss| match g {
         Gnss::Galileo => cfg.p_const_galileo,
+        Gnss::Beidou => cfg.p_const_beidou,
         _ => cfg.p_const,
     };
     let mask = |g: Gnss| {
@@ -385,9 +400,11 @@ fn constellation_modes(rows: &[AraimRow], cfg: &AraimConfig) -> (ArrayVec<Mode, 
     }
     let any_other = 1.0 - rows.iter().map(|r| 1.0 - row_prior(r, cfg)).product::<f64>();
     let mut left_out = 0.0;
-    for (g, removed) in systems {
+    for (i, &(g, removed)) in systems.iter().enumerate() {
         modes.push(Mode { removed, p: p_const(g) });
         left_out += p_const(g) * any_other;
+        // two constellations at once
+        left_out += systems[i + 1..].iter().map(|(h, _)| p_const(g) * p_const(*h)).sum::<f64>();
     }
     (modes, left_out)
 }
@@ -486,18 +503,18 @@ struct Solution {
 struct Geometry<'a> {
     rows: &'a [AraimRow],
     /// w g g' and w g of each row, w = 1 / sigma_w^2 (the estimate's weights).
-    info: ArrayVec<Matrix5<f64>, MAX_ROWS>,
-    gw: ArrayVec<Vector5<f64>, MAX_ROWS>,
+    info: ArrayVec<UnkMatrix, MAX_ROWS>,
+    gw: ArrayVec<UnkVector, MAX_ROWS>,
     /// East, north and up rows of S_0: column i.
     s0: ArrayVec<Vector3<f64>, MAX_ROWS>,
     /// (G' W G)^-1 of all in view.
-    cov0: Matrix5<f64>,
+    cov0: UnkMatrix,
 }
 
 impl<'a> Geometry<'a> {
     fn new(rows: &'a [AraimRow]) -> Option<Self> {
-        let gw: ArrayVec<Vector5<f64>, MAX_ROWS> = rows.iter().map(|r| r.g_enu / (r.sigma_w_m * r.sigma_w_m)).collect();
-        let info: ArrayVec<Matrix5<f64>, MAX_ROWS> =
+        let gw: ArrayVec<UnkVector, MAX_ROWS> = rows.iter().map(|r| r.g_enu / (r.sigma_w_m * r.sigma_w_m)).collect();
+        let info: ArrayVec<UnkMatrix, MAX_ROWS> =
             rows.iter().zip(&gw).map(|(r, w)| w * r.g_enu.transpose()).collect();
         let cov = covariance(info.iter().fold(isb_prior(), |sum, m| sum + m))?;
         let s0 = gw.iter().map(|w| enu_gain(&cov, w)).collect();
@@ -514,7 +531,7 @@ impl<'a> Geometry<'a> {
     /// downdate (Sherman-Morrison: (N - w g g')^-1 = C + C g w g' C / (1 - w g' C g));
     /// two or more, or a row holding nearly all the information along its direction
     /// (leverage within 1e-3 of one), by a fresh factorisation with its singularity test.
-    fn subset_covariance(&self, removed: u64) -> Option<Matrix5<f64>> {
+    fn subset_covariance(&self, removed: u64) -> Option<UnkMatrix> {
         if removed.count_ones() == 1 {
             let i = removed.trailing_zeros() as usize;
             let cg = self.cov0 * self.gw[i];
@@ -577,23 +594,22 @@ impl<'a> Geometry<'a> {
 }
 
 /// East, north and up of S column i = cov g_i w_i.
-fn enu_gain(cov: &Matrix5<f64>, gw: &Vector5<f64>) -> Vector3<f64> {
+fn enu_gain(cov: &UnkMatrix, gw: &UnkVector) -> Vector3<f64> {
     cov.fixed_rows::<3>(0) * gw
 }
 
 /// The unknowns the rows determine: position, clock and, with rows of both
 /// systems, the inter-system bias.
 fn unknowns(rows: &[AraimRow]) -> usize {
-    let isb = rows.iter().any(|r| r.g_enu[ISB_GAL] != 0.0);
-    let gps = rows
-        .iter()
-        .any(|r| matches!(r.kind, RowKind::Satellite(s) if s.is_gps()));
-    4 + usize::from(isb && gps)
+    unknowns_of(rows.iter().fold(GnssSet::default(), |s, r| match r.kind {
+        RowKind::Satellite(sat) => s.with(sat.gnss()),
+        RowKind::Clock => s,
+    }))
 }
 
 /// (G' W G)^-1 by Cholesky, None when a pivot shows position or clock are not
 /// determined (the inter-system bias always is, by its prior).
-fn covariance(n: Matrix5<f64>) -> Option<Matrix5<f64>> {
+fn covariance(n: UnkMatrix) -> Option<UnkMatrix> {
     let chol = n.cholesky()?;
     let l = chol.l_dirty();
     let determined = (0..=CLOCK).all(|j| l[(j, j)] * l[(j, j)] > SINGULAR_PIVOT * n[(j, j)]);
@@ -775,7 +791,7 @@ mod tests {
         let (az, el) = (az_deg.to_radians(), el_deg.to_radians());
         let los = Vector3::new(el.cos() * az.sin(), el.cos() * az.cos(), el.sin());
         AraimRow {
-            g_enu: Vector5::new(-los.x, -los.y, -los.z, 1.0, 0.0),
+            g_enu: design_of(&los, Gnss::Gps),
             sigma_w_m: SIGMA_M,
             sigma_int_m: SIGMA_M,
             sigma_acc_m: SIGMA_M,
@@ -787,7 +803,7 @@ mod tests {
 
     fn clock_row(sigma_m: f64) -> AraimRow {
         AraimRow {
-            g_enu: Vector5::new(0.0, 0.0, 0.0, 1.0, 0.0),
+            g_enu: clock_design(),
             sigma_w_m: sigma_m,
             sigma_int_m: sigma_m,
             sigma_acc_m: sigma_m,
@@ -809,7 +825,7 @@ mod tests {
     fn two_systems(gps: usize, galileo: usize) -> Vec<AraimRow> {
         let mut v = rows(gps + galileo, None);
         for (k, r) in v.iter_mut().enumerate().skip(gps) {
-            r.g_enu[ISB_GAL] = 1.0;
+            r.g_enu = design_of(&-r.g_enu.xyz(), Gnss::Galileo);
             r.kind = RowKind::Satellite(SatId::new(Gnss::Galileo, k as u8 + 1).unwrap());
         }
         v
@@ -830,7 +846,8 @@ mod tests {
         assert_eq!(modes.iter().filter(|m| m.removed.count_ones() == 1).count(), 10);
         let any_other = 1.0 - (1.0 - cfg.p_sat).powi(10);
         let pairs_left: f64 = at_least(&[cfg.p_sat; 10], 2);
-        let expected = (cfg.p_const + cfg.p_const_galileo) * any_other + pairs_left;
+        let both = cfg.p_const * cfg.p_const_galileo;
+        let expected = (cfg.p_const + cfg.p_const_galileo) * any_other + pairs_left + both;
         assert!(
             (left_out - expected).abs() < 1e-12 * expected,
             "{left_out} vs {expected}"

@@ -4,14 +4,14 @@
 //! degree of freedom: detection with four satellites), the row most likely at
 //! fault, and the weighted-RAIM slope protection levels (Walter & Enge 1995).
 
-use nalgebra::{Matrix2, Vector5};
+use nalgebra::Matrix2;
 use serde::{Deserialize, Serialize};
 
 use super::profile::{AlertLimits, Profile};
 use super::stats::{chi2_inv_upper, normal_q_inv};
 use crate::check::{ConfigError, Keys};
 use crate::gnss::sat_id::SatId;
-use crate::nav::wls::{design_row, isb_prior, unknowns, Prior, WlsFix};
+use crate::nav::wls::{clock_design, design_row, isb_prior, unknowns, Prior, UnkVector, WlsFix};
 use crate::obs::MAX_SV;
 
 /// Integrity settings, each with its source.
@@ -264,14 +264,14 @@ pub fn raim(fix: &WlsFix, prior: Option<&Prior>, tables: &mut RaimTables) -> Int
             who: Suspect::Satellite(r.sat),
         });
         let clock = clock_row.map(|p| TestRow {
-            g: Vector5::new(0.0, 0.0, 0.0, 1.0, 0.0),
+            g: clock_design(),
             sigma_m: p.clock_var().acc_m2.sqrt(),
             resid_m: p.mean[3] - fix.clock_bias_m,
             who: Suspect::Clock,
         });
         sats.chain(clock)
     };
-    let (mut n, mut b) = (isb_prior(), Vector5::zeros());
+    let (mut n, mut b) = (isb_prior(), UnkVector::zeros());
     for t in test_rows() {
         let w = t.weight();
         n += t.g * t.g.transpose() * w;
@@ -330,7 +330,7 @@ pub fn raim(fix: &WlsFix, prior: Option<&Prior>, tables: &mut RaimTables) -> Int
 
 /// One row of the test: design row, sigma, residual at the fix, and whose it is.
 struct TestRow {
-    g: Vector5<f64>,
+    g: UnkVector,
     sigma_m: f64,
     resid_m: f64,
     who: Suspect,

@@ -26,21 +26,21 @@
 //! shipped sessions: clock prediction coverage 95.0-97.6% at 1-300 s (deflation:
 //! 98-100% at 1-60 s).
 
-use nalgebra::{Matrix2, Matrix3, Matrix4, Matrix5, SMatrix, SVector, Vector3, Vector4, Vector5};
+use nalgebra::{Matrix2, Matrix3, Matrix4, SMatrix, SVector, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
 use super::clock::ClockModel;
 use super::correlation::CorrelationTime;
 use super::measurement::Weights;
 use super::oscillator::Oscillator;
-use super::wls::{self, ClockVar, Prior, WlsFix};
+use super::wls::{self, ClockVar, Prior, UnkMatrix, WlsFix, N_ISB};
 use crate::check::{ConfigError, Keys};
 use crate::gnss::constants::C_MPS;
 use crate::gnss::time::GpsTime;
 
 /// State dimension: position (3) + clock (4) + common-mode pseudorange error (1)
-/// + the Galileo inter-system bias (1).
-pub const NX: usize = 9;
+/// + one inter-system bias per system of [`wls::ISB_SYSTEMS`].
+pub const NX: usize = 8 + N_ISB;
 pub type State = SVector<f64, NX>;
 pub type Cov = SMatrix<f64, NX, NX>;
 /// Indices of the clock states.
@@ -50,7 +50,8 @@ const BD: usize = 5;
 const DD: usize = 6;
 /// The common-mode pseudorange error, m (Gauss-Markov).
 const CM: usize = 7;
-/// The Galileo inter-system bias, m (random walk; [`wls::ISB_GAL`] of the solve).
+/// The first inter-system bias, m (random walks, in the order of the solve's
+/// unknowns after its clock: state ISB + k is unknown 4 + k).
 const ISB: usize = 8;
 /// Its random walk, m^2/s: GGTO drifts by nanoseconds over days (Galileo OS SDD:
 /// |GGTO| < 20 ns, 95 %) and a receiver's inter-system delay moves with its
@@ -461,7 +462,7 @@ impl ClockFilter {
         x.fixed_rows_mut::<3>(0).copy_from(&fix.ecef_m);
         x[BD] = fix.clock_bias_m;
         x[DD] = drift_mps;
-        x[ISB] = fix.isb_gal_m;
+        x.fixed_rows_mut::<N_ISB>(ISB).copy_from_slice(&fix.isb_m);
         let (p, cm_acc) = self.initial_cov(&fix.cov, drift_sigma_mps);
         let (p_int, cm_int) = self.initial_cov(&fix.cov_int, drift_sigma_mps);
         self.cm_var_m2 = (cm_acc, cm_int);
@@ -476,12 +477,14 @@ impl ClockFilter {
 
     /// The covariance a start from a fix of covariance `fix_cov` [x, y, z, c dt]
     /// gives, and the common-mode error's stationary variance.
-    fn initial_cov(&self, fix_cov: &Matrix5<f64>, drift_sigma_mps: f64) -> (Cov, f64) {
+    fn initial_cov(&self, fix_cov: &UnkMatrix, drift_sigma_mps: f64) -> (Cov, f64) {
         let mut p = Cov::zeros();
         p.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&fix_cov.fixed_view::<3, 3>(0, 0));
-        // without Galileo the fix's value is its 1 km prior: as good as unknown
-        p[(ISB, ISB)] = fix_cov[(wls::ISB_GAL, wls::ISB_GAL)];
+        // without a system the fix's value is its 1 km prior: as good as unknown
+        for k in 0..N_ISB {
+            p[(ISB + k, ISB + k)] = fix_cov[(4 + k, 4 + k)];
+        }
         let mut det = self.model.deterministic_prior(fix_cov[(3, 3)].max(0.0).sqrt());
         det[(1, 1)] = det[(1, 1)].max(drift_sigma_mps * drift_sigma_mps);
         p.fixed_view_mut::<2, 2>(BD, BD).copy_from(&det);
@@ -514,7 +517,9 @@ impl ClockFilter {
             self.model.process_noise(dt)
         };
         q.fixed_view_mut::<2, 2>(BS, BS).copy_from(&q_clock);
-        q[(ISB, ISB)] = ISB_RANDOM_WALK_M2_PER_S * dt;
+        for k in ISB..NX {
+            q[(k, k)] = ISB_RANDOM_WALK_M2_PER_S * dt;
+        }
         // Gauss-Markov, exact over any interval: phi = exp(-dt/T), q = (1 - phi^2) var
         let phi = match self.errors() {
             ErrorTreatment::CommonMode { .. } => (-dt / self.cfg.error_correlation_s).exp(),
@@ -608,7 +613,8 @@ impl ClockFilter {
         let Some(info) = map(self.weighed(&pred.p, &pred.p_int)).try_inverse() else {
             return Prior::clock(clock_m, var);
         };
-        let mean = Vector5::new(pred.x[0], pred.x[1], pred.x[2], clock_m, 0.0);
+        let mut mean = wls::clock_design() * clock_m;
+        mean.fixed_rows_mut::<3>(0).copy_from(&pred.x.fixed_rows::<3>(0));
         Prior {
             mean,
             info: solve_unknowns(&info),
@@ -682,14 +688,17 @@ impl ClockFilter {
             h[BS] = 1.0;
             h[BD] = 1.0;
             h[CM] = h_cm;
-            h[ISB] = wls::design_row(row)[wls::ISB_GAL];
+            let g = wls::design_row(row);
+            h.fixed_rows_mut::<N_ISB>(ISB).copy_from(&g.fixed_rows::<N_ISB>(4));
             // innovation from the residual at the fix: y = r + h (x_fix - x)
             let mut to_fix = State::zeros();
             to_fix
                 .fixed_rows_mut::<3>(0)
                 .copy_from(&(fix.ecef_m - x.fixed_rows::<3>(0)));
             to_fix[BD] = fix.clock_bias_m - (x[BS] + x[BD] + h[CM] * x[CM]);
-            to_fix[ISB] = fix.isb_gal_m - x[ISB];
+            for k in 0..N_ISB {
+                to_fix[ISB + k] = fix.isb_m[k] - x[ISB + k];
+            }
             let y = resid + h.dot(&to_fix);
             let k = gain(self.weighed(&p, &p_int), &h, row.sigma_w_m.powi(2) * r_scale);
             x += k * y;
@@ -796,8 +805,8 @@ fn measurement_map() -> SMatrix<f64, 4, NX> {
 
 /// A 4x4 matrix over [x, y, z, c dt] as one over the solve's unknowns, nothing
 /// on the inter-system bias (the solve estimates it afresh each epoch).
-fn solve_unknowns(m: &Matrix4<f64>) -> Matrix5<f64> {
-    let mut out = Matrix5::zeros();
+fn solve_unknowns(m: &Matrix4<f64>) -> UnkMatrix {
+    let mut out = UnkMatrix::zeros();
     out.fixed_view_mut::<4, 4>(0, 0).copy_from(m);
     out
 }

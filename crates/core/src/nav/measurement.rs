@@ -10,7 +10,7 @@ use crate::gnss::corrections::{KlobucharParams, MopsZenith};
 use crate::gnss::ephemeris::{EphemerisIssue, NavStore, SatState};
 use crate::gnss::geodesy::{EnuFrame, Lla};
 use crate::gnss::sat_id::SatId;
-use crate::gnss::signal::Pair;
+use crate::gnss::signal::{Pair, Signal};
 use crate::gnss::time::{day_of_year, GpsTime};
 use crate::nav::iono_field;
 use crate::nav::noise::LearningConfig;
@@ -417,8 +417,15 @@ pub fn atmosphere(
     if el < cfg.elevation_mask_deg.to_radians() {
         return Err(Unused::BelowMask);
     }
-    let klobuchar = |k: &KlobucharParams| k.delay(rx.lla.lat_rad, rx.lla.lon_rad, az, el, rx.tow_s);
-    let uncorrected_sigma_m = cfg.sigma_iono_uncorrected_vert_m * obliquity(el);
+    // L1's delay and its sigma, scaled to the satellite's own signal (B1I: 1.8 % more)
+    let iono_factor = Signal::primary(p.sat.gnss()).iono_factor();
+    let klobuchar = |k: &KlobucharParams| {
+        let mut d = k.delay(rx.lla.lat_rad, rx.lla.lon_rad, az, el, rx.tow_s);
+        d.delay_m *= iono_factor;
+        d.sigma_m *= iono_factor;
+        d
+    };
+    let uncorrected_sigma_m = cfg.sigma_iono_uncorrected_vert_m * obliquity(el) * iono_factor;
     let known = cfg.sigma_iono_vert_m.map(|v| v * obliquity(el));
     // (delay, integrity sigma, accuracy sigma, whether the residual is the
     // broadcast model's, a field over the pierce points)

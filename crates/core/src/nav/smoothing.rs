@@ -3,13 +3,10 @@
 
 use arrayvec::ArrayVec;
 
-use crate::gnss::constants::{C_MPS, L1_HZ};
 use crate::gnss::sat_id::{SatId, N_SLOTS};
 use crate::gnss::signal::Signal;
 use crate::obs::{EpochObs, SatObs, MAX_SV};
 
-/// L1 wavelength, m.
-const L1_WAVELENGTH_M: f64 = C_MPS / L1_HZ;
 /// Cycle slips are detected on the carrier itself: its change must agree with
 /// the integrated Doppler within this (m; Doppler noise over 1 s is ~0.1 m, and the
 /// trapezoid rule errs by ~0.01 m/s^3 * dt^3 for satellite range jerk).
@@ -432,7 +429,7 @@ impl Smoother {
         }
         let predicted_m = tr.smoothed_m + (carrier_m - tr.carrier_m);
         let carrier_vs_doppler_m = tr.doppler_hz.zip(s.doppler_hz).map(|(d0, d1)| {
-            let integrated_m = -L1_WAVELENGTH_M * 0.5 * (d0 + d1) * (t - tr.tow_total_s);
+            let integrated_m = -wavelength_m(s) * 0.5 * (d0 + d1) * (t - tr.tow_total_s);
             carrier_m - tr.carrier_m - integrated_m
         });
         Some(RawStep {
@@ -485,7 +482,13 @@ struct RawStep {
 fn carrier_m(s: &SatObs) -> Option<f64> {
     s.carrier_cycles
         .filter(|c| c.is_finite() && *c != 0.0)
-        .map(|c| c * L1_WAVELENGTH_M)
+        .map(|c| c * wavelength_m(s))
+}
+
+/// The wavelength of a satellite's carrier cycles and Doppler: its primary
+/// signal's (an iono-free combination's carrier is in L1/E1 cycles too).
+fn wavelength_m(s: &SatObs) -> f64 {
+    Signal::primary(s.sat.gnss()).wavelength_m()
 }
 
 /// One satellite's code against its carrier-propagated smoothed value.
@@ -505,6 +508,8 @@ fn continues(tr: &Track, t: f64, lock_time_s: f64) -> bool {
 
 #[cfg(test)]
 mod tests {
+    use crate::gnss::constants::{C_MPS, L1_HZ};
+    const L1_WAVELENGTH_M: f64 = C_MPS / L1_HZ;
     use super::*;
     use crate::gnss::time::GpsTime;
 

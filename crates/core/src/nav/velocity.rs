@@ -16,6 +16,7 @@ use super::wls::WlsFix;
 use crate::gnss::constants::{C_MPS, L1_HZ, OMEGA_E_RADPS};
 use crate::gnss::ephemeris::SatState;
 use crate::gnss::sat_id::SatId;
+use crate::gnss::signal::Signal;
 use crate::obs::{SatObs, MAX_SV};
 
 /// GPS L1 wavelength, m (IS-GPS-200 3.3.1.1: c / 1575.42 MHz).
@@ -187,7 +188,7 @@ fn doppler_row(
         return None;
     }
     let s = &p.state;
-    let observed_mps = -L1_WAVELENGTH_M * doppler_hz;
+    let observed_mps = -Signal::primary(p.sat.gnss()).wavelength_m() * doppler_hz;
     // the model is linear in v_r: what does not depend on it goes to z, the rest to h
     let sagnac_rx = OMEGA_E_RADPS / C_MPS * Vector3::new(-s.pos_ecef_m.y, s.pos_ecef_m.x, 0.0);
     let h_v = sagnac_rx - los * light_time_factor(s, los);

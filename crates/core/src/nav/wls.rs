@@ -8,9 +8,9 @@
 //! accuracy and the integrity sigmas.
 
 use arrayvec::ArrayVec;
-use nalgebra::{Matrix3, Matrix5, Matrix5x3, Vector3, Vector5};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
-use crate::gnss::sat_id::Gnss;
+use crate::gnss::sat_id::{Gnss, GnssSet};
 
 use super::iono_field;
 use super::measurement::{atmosphere, linearise, Atmosphere, ModelConfig, Prepared, Receiver, Row, Unused};
@@ -25,36 +25,78 @@ const CONVERGED_M: f64 = 1e-4;
 const MAX_ITER: usize = 20;
 /// The elevation mask applies once a Gauss-Newton step is below this, m.
 const MASK_AFTER_M: f64 = 1000.0;
-/// Unknowns: x, y, z, c dt_r (GPS time), and the Galileo inter-system bias: what
-/// a Galileo pseudorange sees of the receiver clock beyond c dt_r (GGTO plus the
-/// receiver's own inter-system delay), m (docs/measurement-model.md).
-pub const NUNK: usize = 5;
-/// Index of the receiver clock and of the Galileo inter-system bias in the unknowns.
+/// The systems with an inter-system bias unknown, in the order they follow c dt_r:
+/// every solved system but GPS, whose time the receiver clock is in. Each bias is
+/// what that system's pseudoranges see of the receiver clock beyond c dt_r (its
+/// system time's offset to GPS time plus the receiver's own inter-system delay), m
+/// (docs/measurement-model.md).
+pub const ISB_SYSTEMS: [Gnss; 2] = [Gnss::Galileo, Gnss::Beidou];
+pub const N_ISB: usize = ISB_SYSTEMS.len();
+/// Unknowns: x, y, z, c dt_r (GPS time), then one bias per [`ISB_SYSTEMS`].
+pub const NUNK: usize = 4 + N_ISB;
+/// A vector and a matrix over the unknowns.
+pub type UnkVector = SVector<f64, NUNK>;
+pub type UnkMatrix = SMatrix<f64, NUNK, NUNK>;
+/// Index of the receiver clock in the unknowns.
 pub const CLOCK: usize = 3;
-pub const ISB_GAL: usize = 4;
-/// Information on the inter-system bias every normal matrix carries, m^-2: a 1 km
-/// prior at zero, so that an epoch without Galileo (or without GPS) is not singular
-/// in it. Against the ~0.1-1 m^-2 of one Galileo row it moves nothing (1e-6).
+/// Information on each inter-system bias every normal matrix carries, m^-2: a 1 km
+/// prior at zero, so that an epoch without that system (or without GPS) is not
+/// singular in it. Against the ~0.1-1 m^-2 of one row it moves nothing (1e-6).
 pub const ISB_PRIOR_INFO: f64 = 1e-6;
 
-/// Design row of a pseudorange: d(rho + c dt + ISB)/d[x, y, z, c dt, ISB].
-pub fn design_row(r: &Row) -> Vector5<f64> {
-    let isb = if r.sat.gnss() == Gnss::Galileo { 1.0 } else { 0.0 };
-    Vector5::new(-r.los.x, -r.los.y, -r.los.z, 1.0, isb)
+/// Index of `gnss`'s inter-system bias in the unknowns; None for GPS (the clock).
+pub const fn isb_index(gnss: Gnss) -> Option<usize> {
+    let mut k = 0;
+    while k < N_ISB {
+        if ISB_SYSTEMS[k] as u8 == gnss as u8 {
+            return Some(4 + k);
+        }
+        k += 1;
+    }
+    None
 }
 
-/// The unknowns the rows determine: position and clock, and the inter-system bias
-/// when both GPS and Galileo are there (Galileo alone: the clock is Galileo's, and
-/// the bias stays at its prior).
+/// Design row of a pseudorange of `gnss` along the unit vector `los` (receiver to
+/// satellite, in any frame): d(rho + c dt + ISB_gnss)/d[x, y, z, c dt, ISB...].
+pub fn design_of(los: &Vector3<f64>, gnss: Gnss) -> UnkVector {
+    let mut g = clock_design();
+    g.fixed_rows_mut::<3>(0).copy_from(&-los);
+    if let Some(k) = isb_index(gnss) {
+        g[k] = 1.0;
+    }
+    g
+}
+
+/// Design row of a measurement of the receiver clock alone.
+pub fn clock_design() -> UnkVector {
+    let mut g = UnkVector::zeros();
+    g[CLOCK] = 1.0;
+    g
+}
+
+/// Design row of a pseudorange: d(rho + c dt + ISB)/d[x, y, z, c dt, ISB...].
+pub fn design_row(r: &Row) -> UnkVector {
+    design_of(&r.los, r.sat.gnss())
+}
+
+/// The unknowns rows of `systems` determine: position and clock, and one bias per
+/// system beyond the first (one system alone: the clock is its own, every bias
+/// stays at its prior).
+pub fn unknowns_of(systems: GnssSet) -> usize {
+    4 + systems.len().saturating_sub(1)
+}
+
+/// The unknowns the rows determine ([`unknowns_of`] their systems).
 pub fn unknowns(rows: &[Row]) -> usize {
-    let has = |g: Gnss| rows.iter().any(|r| r.sat.gnss() == g);
-    4 + usize::from(has(Gnss::Gps) && has(Gnss::Galileo))
+    unknowns_of(rows.iter().fold(GnssSet::default(), |s, r| s.with(r.sat.gnss())))
 }
 
-/// The inter-system bias prior's information, as a normal matrix.
-pub fn isb_prior() -> Matrix5<f64> {
-    let mut m = Matrix5::zeros();
-    m[(ISB_GAL, ISB_GAL)] = ISB_PRIOR_INFO;
+/// The inter-system biases' prior information, as a normal matrix.
+pub fn isb_prior() -> UnkMatrix {
+    let mut m = UnkMatrix::zeros();
+    for k in 4..NUNK {
+        m[(k, k)] = ISB_PRIOR_INFO;
+    }
     m
 }
 
@@ -91,22 +133,23 @@ pub struct Dop {
 pub struct WlsFix {
     pub ecef_m: Vector3<f64>,
     pub clock_bias_m: f64,
-    /// The Galileo inter-system bias, m (0 without Galileo rows).
-    pub isb_gal_m: f64,
-    /// The estimator's own covariance of [x, y, z, c dt, ISB] under its weights
+    /// The inter-system biases of [`ISB_SYSTEMS`], m (each at its prior, ~0, without
+    /// that system's rows).
+    pub isb_m: [f64; N_ISB],
+    /// The estimator's own covariance of [x, y, z, c dt, ISB...] under its weights
     /// (ECEF, m^2): (G' W G + I_p)^-1.
-    pub cov_w: Matrix5<f64>,
+    pub cov_w: UnkMatrix,
     /// Accuracy covariance of [x, y, z, c dt] (ECEF, m^2): S C_acc S^T, what the
     /// reported sigmas say.
-    pub cov: Matrix5<f64>,
+    pub cov: UnkMatrix,
     /// Its position block rotated to east-north-up, m^2.
     pub cov_enu: Matrix3<f64>,
     /// The part of `cov` from the errors all satellites share (the ionospheric
     /// field): the residuals do not see it, so the learnt scale leaves it alone.
-    pub cov_shared: Matrix5<f64>,
+    pub cov_shared: UnkMatrix,
     /// Bounding covariance of the same estimate (ECEF, m^2): S C_int S^T, the
     /// integrity sigmas through the accuracy-weighted estimator.
-    pub cov_int: Matrix5<f64>,
+    pub cov_int: UnkMatrix,
     pub cov_int_enu: Matrix3<f64>,
     pub dop: Dop,
     pub iterations: usize,
@@ -135,13 +178,13 @@ pub struct WlsConfig<'a> {
 /// filter's predicted clock it is the one extra row of clock-aided positioning.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Prior {
-    pub mean: Vector5<f64>,
+    pub mean: UnkVector,
     /// Information under the estimate's weights: the prior's weight.
-    pub info: Matrix5<f64>,
+    pub info: UnkMatrix,
     /// Accuracy and bounding covariances of the mean (zero where nothing is
     /// known), m^2.
-    pub cov_acc: Matrix5<f64>,
-    pub cov_int: Matrix5<f64>,
+    pub cov_acc: UnkMatrix,
+    pub cov_int: UnkMatrix,
     /// How many independent rows it adds (1 for the clock alone, 4 with position).
     pub rows: usize,
 }
@@ -150,12 +193,12 @@ impl Prior {
     /// The clock alone: value (m) and variances (m^2).
     pub fn clock(clock_m: f64, var: ClockVar) -> Prior {
         let only_clock = |v: f64| {
-            let mut m = Matrix5::zeros();
+            let mut m = UnkMatrix::zeros();
             m[(CLOCK, CLOCK)] = v;
             m
         };
         Prior {
-            mean: Vector5::new(0.0, 0.0, 0.0, clock_m, 0.0),
+            mean: clock_design() * clock_m,
             info: only_clock(1.0 / var.w_m2),
             cov_acc: only_clock(var.acc_m2),
             cov_int: only_clock(var.int_m2.max(var.acc_m2)),
@@ -184,8 +227,8 @@ pub struct ClockVar {
 /// The clock variances of a snapshot solve from rows (design row, weight sigma,
 /// accuracy sigma, integrity sigma): the estimate's own and its sandwiches.
 /// None when the rows do not determine the clock.
-pub fn snapshot_clock_var(rows: impl Iterator<Item = (Vector5<f64>, f64, f64, f64)>) -> Option<ClockVar> {
-    let (mut n, mut m_acc, mut m_int) = (isb_prior(), Matrix5::zeros(), Matrix5::zeros());
+pub fn snapshot_clock_var(rows: impl Iterator<Item = (UnkVector, f64, f64, f64)>) -> Option<ClockVar> {
+    let (mut n, mut m_acc, mut m_int) = (isb_prior(), UnkMatrix::zeros(), UnkMatrix::zeros());
     for (g, sigma_w_m, sigma_acc_m, sigma_int_m) in rows {
         let w = 1.0 / (sigma_w_m * sigma_w_m);
         let ggt = g * g.transpose() * (w * w);
@@ -218,7 +261,7 @@ fn weight(r: &Row) -> f64 {
 pub fn solve(
     sats: &[Prepared],
     t_rx: &GpsTime,
-    start: Vector5<f64>,
+    start: UnkVector,
     iono: Option<&KlobucharParams>,
     cfg: WlsConfig<'_>,
     prior: Option<&Prior>,
@@ -344,10 +387,9 @@ fn linearise_all(
 
 /// G^T W G and G^T W (y - c dt - ISB) at `x`, accumulated row by row, with the
 /// inter-system bias prior (its mean zero).
-fn normal_equations(rows: &[Row], x: &Vector5<f64>) -> (Matrix5<f64>, Vector5<f64>) {
+fn normal_equations(rows: &[Row], x: &UnkVector) -> (UnkMatrix, UnkVector) {
     let mut n = isb_prior();
-    let mut b = Vector5::zeros();
-    b[ISB_GAL] = -ISB_PRIOR_INFO * x[ISB_GAL];
+    let mut b = -(isb_prior() * x);
     for r in rows {
         let g = design_row(r);
         let w = weight(r);
@@ -357,19 +399,19 @@ fn normal_equations(rows: &[Row], x: &Vector5<f64>) -> (Matrix5<f64>, Vector5<f6
     (n, b)
 }
 
-/// What the receiver clock and the inter-system bias at `x` add to a row with
+/// What the receiver clock and the inter-system biases at `x` add to a row with
 /// design `g`, m.
-fn clock_terms_m(g: &Vector5<f64>, x: &Vector5<f64>) -> f64 {
-    g[CLOCK] * x[CLOCK] + g[ISB_GAL] * x[ISB_GAL]
+pub fn clock_terms_m(g: &UnkVector, x: &UnkVector) -> f64 {
+    g.rows(CLOCK, NUNK - CLOCK).dot(&x.rows(CLOCK, NUNK - CLOCK))
 }
 
 /// The state of a converged iteration.
 struct Converged {
-    x: Vector5<f64>,
+    x: UnkVector,
     /// The last step: the rows were linearised at x - dx.
-    dx: Vector5<f64>,
+    dx: UnkVector,
     /// Normal matrix, prior included.
-    n: Matrix5<f64>,
+    n: UnkMatrix,
     rows: ArrayVec<Row, MAX_SV>,
     iterations: usize,
 }
@@ -406,9 +448,9 @@ fn finish(c: Converged, atmos: &AtmosCache, cfg: WlsConfig<'_>, prior: Option<&P
 
 /// A solution with its rows and post-fit residuals, before the covariances.
 struct Solved {
-    x: Vector5<f64>,
+    x: UnkVector,
     /// Normal matrix, prior included.
-    n: Matrix5<f64>,
+    n: UnkMatrix,
     rows: ArrayVec<Row, MAX_SV>,
     residuals_m: ArrayVec<f64, MAX_SV>,
     receiver: Receiver,
@@ -435,12 +477,12 @@ impl Solved {
         let cov_shared = if rows.iter().any(|r| r.iono_corr_m > 0.0) {
             sandwich(&cov, &rows, |r| (0.0, accuracy_error(r).1), None)
         } else {
-            Matrix5::zeros()
+            UnkMatrix::zeros()
         };
         Ok(WlsFix {
             ecef_m: x.xyz(),
             clock_bias_m: x[CLOCK],
-            isb_gal_m: x[ISB_GAL],
+            isb_m: std::array::from_fn(|k| x[4 + k]),
             cov_w: cov,
             cov: cov_acc,
             cov_enu: enu(&receiver, &cov_acc),
@@ -458,10 +500,18 @@ impl Solved {
 }
 
 impl WlsFix {
-    /// [x, y, z, c dt, ISB] of the fix.
-    pub fn unknowns(&self) -> Vector5<f64> {
-        let p = &self.ecef_m;
-        Vector5::new(p.x, p.y, p.z, self.clock_bias_m, self.isb_gal_m)
+    /// [x, y, z, c dt, ISB...] of the fix.
+    pub fn unknowns(&self) -> UnkVector {
+        let mut x = UnkVector::zeros();
+        x.fixed_rows_mut::<3>(0).copy_from(&self.ecef_m);
+        x[CLOCK] = self.clock_bias_m;
+        x.fixed_rows_mut::<N_ISB>(4).copy_from_slice(&self.isb_m);
+        x
+    }
+
+    /// The inter-system bias of `gnss`, m (0 for GPS, the clock's own system).
+    pub fn isb_of_m(&self, gnss: Gnss) -> f64 {
+        isb_index(gnss).map_or(0.0, |k| self.isb_m[k - 4])
     }
 
     /// The fix as reported: the accuracy covariance and sigmas scaled by the
@@ -481,7 +531,7 @@ impl WlsFix {
 }
 
 /// The position block of an ECEF covariance in the receiver's east-north-up.
-fn enu(receiver: &Receiver, c: &Matrix5<f64>) -> Matrix3<f64> {
+fn enu(receiver: &Receiver, c: &UnkMatrix) -> Matrix3<f64> {
     let rot = receiver.enu.rot;
     rot * c.fixed_view::<3, 3>(0, 0) * rot.transpose()
 }
@@ -512,13 +562,13 @@ fn integrity_error(r: &Row) -> RowError {
 /// row by row: no n x n matrix), the prior's error independent of this epoch's
 /// (docs/accuracy-and-bounds.md).
 fn sandwich(
-    cov: &Matrix5<f64>,
+    cov: &UnkMatrix,
     rows: &[Row],
     error_of: impl Fn(&Row) -> RowError,
-    prior: Option<(&Matrix5<f64>, &Matrix5<f64>)>,
-) -> Matrix5<f64> {
-    let mut middle = Matrix5::zeros();
-    let mut b = Matrix5x3::zeros();
+    prior: Option<(&UnkMatrix, &UnkMatrix)>,
+) -> UnkMatrix {
+    let mut middle = UnkMatrix::zeros();
+    let mut b = SMatrix::<f64, NUNK, 3>::zeros();
     for r in rows {
         let g = design_row(r) * weight(r);
         let (sigma_m, a) = error_of(r);
@@ -529,8 +579,8 @@ fn sandwich(
     if let Some((info, c_p)) = prior {
         middle += info * c_p * info;
     }
-    // the inter-system bias prior: information I with error variance 1/I
-    middle[(ISB_GAL, ISB_GAL)] += ISB_PRIOR_INFO;
+    // the inter-system bias priors: information I with error variance 1/I
+    middle += isb_prior();
     let c = cov * middle * cov;
     (c + c.transpose()) * 0.5
 }
@@ -556,8 +606,7 @@ impl WlsFix {
         if rows.len() + prior.map_or(0, |p| p.rows) < unknowns(&rows) {
             return Err(NoFix::TooFewSatellites(rows.len()));
         }
-        let (mut n, mut b) = (isb_prior(), Vector5::zeros());
-        b[ISB_GAL] = -ISB_PRIOR_INFO * x0[ISB_GAL];
+        let (mut n, mut b) = (isb_prior(), -(isb_prior() * x0));
         for (r, v) in rows.iter().zip(&resid) {
             let g = design_row(r);
             let w = weight(r);
@@ -589,7 +638,7 @@ impl WlsFix {
 /// Geometric DOPs of the satellites; with a prior (a clock-aided fix may have only
 /// three satellites) the weighted DOPs: the covariance in units of the mean
 /// satellite variance.
-fn dops(rows: &[Row], cov: &Matrix5<f64>, receiver: &Receiver, aided: bool) -> Option<Dop> {
+fn dops(rows: &[Row], cov: &UnkMatrix, receiver: &Receiver, aided: bool) -> Option<Dop> {
     let q = if aided {
         let mean_var = rows.iter().map(|r| r.sigma_w_m * r.sigma_w_m).sum::<f64>() / rows.len().max(1) as f64;
         cov / mean_var
@@ -657,8 +706,8 @@ mod tests {
         .collect()
     }
 
-    fn normal_cov(rows: &[Row]) -> Matrix5<f64> {
-        normal_equations(rows, &Vector5::zeros()).0.try_inverse().unwrap()
+    fn normal_cov(rows: &[Row]) -> UnkMatrix {
+        normal_equations(rows, &UnkVector::zeros()).0.try_inverse().unwrap()
     }
 
     #[test]
@@ -711,7 +760,7 @@ mod tests {
                 int_m2: 3.0,
             },
         );
-        let n = normal_equations(&rows, &Vector5::zeros()).0 + prior.info;
+        let n = normal_equations(&rows, &UnkVector::zeros()).0 + prior.info;
         let cov = n.try_inverse().unwrap();
         let low_rank = sandwich(&cov, &rows, accuracy_error, Some((&prior.info, &prior.cov_acc)));
 

@@ -50,10 +50,12 @@ pub struct ObsHeader {
     pub gps_obs_types: Vec<String>,
     /// The RINEX 3 `E` list (RINEX 2: empty, the one list applies).
     pub galileo_obs_types: Vec<String>,
+    /// The RINEX 3 `C` list (RINEX 2: empty; BeiDou is not read from RINEX 2).
+    pub beidou_obs_types: Vec<String>,
 }
 
 /// The systems read, in the order of [`ObsReader`]'s column tables.
-const READ_SYSTEMS: [Gnss; 2] = [Gnss::Gps, Gnss::Galileo];
+const READ_SYSTEMS: [Gnss; 3] = [Gnss::Gps, Gnss::Galileo, Gnss::Beidou];
 
 /// Records and satellites the reader left out, by reason.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -134,6 +136,8 @@ fn second_codes(gnss: Gnss, major: u32) -> &'static [(&'static str, Signal)] {
     match (major, gnss) {
         (2, _) => &SECOND_CODES_V2,
         (_, Gnss::Galileo) => &SECOND_CODES_GAL,
+        // B1I's pairs are not formed (B1I/B3I: not yet)
+        (_, Gnss::Beidou) => &[],
         _ => &SECOND_CODES_GPS,
     }
 }
@@ -695,7 +699,7 @@ fn v2_obs_types(h: &mut ObsHeader, p: &mut HeaderParser, line: &[u8]) -> Result<
     Ok(())
 }
 
-/// `A1,2X,I3,13(1X,A3)`; continuation lines have a blank system. GPS and Galileo are kept.
+/// `A1,2X,I3,13(1X,A3)`; continuation lines have a blank system. GPS, Galileo and BeiDou are kept.
 fn v3_obs_types(h: &mut ObsHeader, p: &mut HeaderParser, line: &[u8]) -> Result<(), String> {
     let sys = line.first().copied().unwrap_or(b' ');
     if sys != b' ' {
@@ -704,6 +708,7 @@ fn v3_obs_types(h: &mut ObsHeader, p: &mut HeaderParser, line: &[u8]) -> Result<
     let list = match p.v3_sys {
         b'G' => &mut h.gps_obs_types,
         b'E' => &mut h.galileo_obs_types,
+        b'C' => &mut h.beidou_obs_types,
         _ => return Ok(()),
     };
     if sys != b' ' {
@@ -742,22 +747,27 @@ fn scale_factors(p: &mut HeaderParser, line: &[u8]) -> Result<(), String> {
     Ok(())
 }
 
-/// The RINEX 3 signal attributes read per system, in preference order: GPS L1 C/A;
-/// Galileo E1 pilot (C), pilot + data (X), data (B) (RINEX 3.05 table 5).
-fn attributes(gnss: Gnss) -> &'static [char] {
+/// The RINEX 3 band and attribute of the signal read per system, in preference
+/// order: GPS L1 C/A; Galileo E1 pilot (C), pilot + data (X), data (B); BeiDou B1I,
+/// band 2 from RINEX 3.02 on, band 1 in 3.01 (RINEX 3.05 table 5, 5.12).
+fn primary_codes(gnss: Gnss) -> &'static [&'static str] {
     match gnss {
-        Gnss::Galileo => &['C', 'X', 'B'],
-        _ => &['C'],
+        Gnss::Galileo => &["1C", "1X", "1B"],
+        Gnss::Beidou => &["2I", "1I"],
+        _ => &["1C"],
     }
 }
 
 /// Where the L1/E1 code, phase, Doppler and C/N0 of `gnss` are in its list: RINEX 2
-/// `C1`, `L1`, `D1`, `S1` (one list for every system), RINEX 3 band 1 with the first
-/// attribute of [`attributes`] that has a code; each with its scale factor.
+/// `C1`, `L1`, `D1`, `S1` (one list for every system), RINEX 3 the first of
+/// [`primary_codes`] that has a code; each with its scale factor.
 fn columns(h: &ObsHeader, p: &HeaderParser, gnss: Gnss) -> Columns {
     let v2 = p.major == 2;
     let list = match gnss {
         Gnss::Galileo if !v2 => &h.galileo_obs_types,
+        Gnss::Beidou if !v2 => &h.beidou_obs_types,
+        // RINEX 2's one list: GPS's (BeiDou is not read from it)
+        Gnss::Beidou => return Columns::default(),
         _ => &h.gps_obs_types,
     };
     let letter = gnss.letter() as u8;
@@ -771,14 +781,14 @@ fn columns(h: &ObsHeader, p: &HeaderParser, gnss: Gnss) -> Columns {
             .map_or(1.0, |(_, _, f)| *f);
         Some((i, scale))
     };
-    let find = |kind: char, attr: Option<char>| match attr {
-        Some(a) => find_code(&format!("{kind}1{a}")),
+    let find = |kind: char, code: Option<&str>| match code {
+        Some(c) => find_code(&format!("{kind}{c}")),
         None => find_code(&format!("{kind}1")),
     };
     let attr = if v2 {
         None
     } else {
-        attributes(gnss).iter().copied().find(|a| find('C', Some(*a)).is_some())
+        primary_codes(gnss).iter().copied().find(|c| find('C', Some(c)).is_some())
     };
     if !v2 && attr.is_none() {
         return Columns::default();
