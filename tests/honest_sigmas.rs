@@ -13,6 +13,7 @@ use coastnav_core::config::SolverConfig;
 use coastnav_core::gnss::geodesy::EnuFrame;
 use coastnav_core::integrity::raim::Integrity;
 use coastnav_core::nav::filter::FilterConfig;
+use coastnav_core::nav::iono_free::Frequencies;
 use coastnav_core::nav::measurement::{ErrorModel, ModelConfig};
 use coastnav_core::replay::{Replay, ReplayOptions};
 use nalgebra::Vector3;
@@ -110,6 +111,20 @@ fn zimm_sigmas_are_honest() {
         Vector3::new(4_331_296.838, 567_556.163, 4_633_134.116),
     );
     check("ZIMM", &h);
+}
+
+/// ESBC on two frequencies (GPS L1P+L2P, Galileo E1+E5b), against its ITRF
+/// antenna reference point: the ionosphere, which no residual sees, is gone
+/// from the rows, and what remains the learnt scale can size. Measured E/N/U
+/// inside 1.96 sigma 97.3/98.5/98.6%, median sigma_up 1.12 x the V RMS (single
+/// frequency: 84.3/94.8/92.5%, east short by a -0.33 m ionospheric bias).
+#[test]
+fn esbc_dual_frequency_sigmas_are_honest() {
+    let (name, obs, nav, reference) = common::real_stations()[1];
+    let mut opts = options("tcxo-unknown", ModelConfig::default());
+    opts.solver.frequencies = Frequencies::Dual;
+    let h = honesty_with(&common::data(obs), &[common::data(nav)], &opts, reference);
+    check(&format!("{name} dual"), &h);
 }
 
 #[test]
@@ -258,11 +273,12 @@ fn simulated_iono_field_needs_the_field_model() {
 
 /// The Klobuchar residual as a field on the two real stations, against the
 /// default independent model on the same bytes (docs/accuracy-and-bounds.md).
-/// Measured, E/N/U inside 1.96 sigma: ESBC 92.4/81.7/95.7% -> 90.6/88.1/100%,
-/// ZIMM 100/97.9/96.6% -> 100/97.9/100%: the field moves ESBC's north bias
-/// (+0.84 m over the day) towards its sigma, but sized from the literature
-/// (50% of the Klobuchar delay) its zenith part makes sigma_up too large on
-/// both; why the default stays independent. Zero misleading epochs either way.
+/// Measured, E/N/U inside 1.96 sigma, GPS + Galileo: ESBC 84.3/94.8/92.5% ->
+/// 86.1/97.4/100%, ZIMM 100/97.9/96.6% -> 100/98.0/100%. Sized from the
+/// literature (50% of the Klobuchar delay), its zenith part makes sigma_up too
+/// large on both: why the default stays independent. (Against ESBC's header
+/// coordinate, ETRS89 and 0.75 m from ITRF on the day, north looked 35% covered
+/// and the field seemed its cure.) Zero misleading epochs either way.
 #[test]
 fn real_stations_with_the_iono_field() {
     let stations = common::real_stations();
@@ -273,7 +289,6 @@ fn real_stations_with_the_iono_field() {
         },
         ..Default::default()
     };
-    let mut north = Vec::new();
     for (name, obs, nav, reference) in stations {
         let [independent, field] = [false, true].map(|f| {
             let h = honesty_with(
@@ -292,17 +307,14 @@ fn real_stations_with_the_iono_field() {
             assert_eq!(h.misleading, 0, "{name}: errors beyond a protection level");
             h
         });
-        // the estimate is the same: only the reported covariance differs
+        // the estimate is the same: only the reported covariance differs, and
+        // the field only adds to it
         assert_eq!(independent.fixes, field.fixes);
-        assert!(field.inside[2] > independent.inside[2], "{name}: up not larger");
-        north.push((independent.inside[1], field.inside[1]));
+        for k in 0..3 {
+            assert!(field.inside[k] >= independent.inside[k], "{name}: axis {k} smaller");
+        }
+        assert!(field.inside[2] >= 0.99, "{name}: up {}", field.inside[2]);
     }
-    let (esbc_before, esbc_after) = north[1];
-    assert!(
-        esbc_after > esbc_before + 0.04,
-        "ESBC north {esbc_before} -> {esbc_after}"
-    );
-    assert!(north[0].1 >= 0.95, "ZIMM north {}", north[0].1);
 }
 
 /// The velocity's reported sigmas, scaled by the Dopplers' own learnt variance

@@ -281,22 +281,11 @@ fn real_fault_on_geonet_0759() {
 }
 
 /// Zero alarms on the real fault-free days at the default configuration, and no
-/// epoch whose error exceeds its protection level (references as in tests/accuracy.rs;
-/// ESBC's antenna reference point is 0.216 m above the marker, within any PL).
+/// epoch whose error exceeds its protection level (the references of
+/// `common::real_stations`).
 #[test]
 fn no_alarms_on_zimm_and_esbc() {
-    for (obs, nav, reference) in [
-        (
-            "goGPS_MATLAB/zimm0010.21o.gz",
-            "nav-solutions_data/cbw10010.21n",
-            Vector3::new(4_331_296.838, 567_556.163, 4_633_134.116),
-        ),
-        (
-            "nav-solutions_data/ESBC00DNK_R_20201770000_01D_30S_MO.crx.gz",
-            "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz",
-            Vector3::new(3582105.291, 532589.7313, 5232754.8054),
-        ),
-    ] {
+    for (_, obs, nav, reference) in common::real_stations() {
         let sols = common::replay_all(&common::data(obs), &[common::data(nav)], &ReplayOptions::default());
         let (n, tested) = alarms(&sols);
         eprintln!("{obs}: {n} alarms in {tested} tested epochs");

@@ -164,14 +164,34 @@ pub fn replay_all(
     sols
 }
 
+/// ETRF2014 -> ITRF2014 at `epoch_yr`: EUREF's transformation (Altamimi, EUREF
+/// Technical Note 1, "Relationship and transformation between the International
+/// and the European Terrestrial Reference Systems", 2018: ETRF2014 has no
+/// translation or scale from ITRF2014, rotation rates 0.085, 0.531, -0.770 mas/yr
+/// since 1989.0), X_E = X_I + R_dot (t - 1989) x X_I, inverted to first order.
+fn etrf2014_to_itrf2014(x_etrf_m: Vector3<f64>, epoch_yr: f64) -> Vector3<f64> {
+    let mas = std::f64::consts::PI / 180.0 / 3600.0 / 1000.0;
+    let rate = Vector3::new(0.085, 0.531, -0.770) * mas;
+    x_etrf_m - (rate * (epoch_yr - 1989.0)).cross(&x_etrf_m)
+}
+
+/// ESBC's antenna reference point in ITRF2014 on its day (2020-06-25, 2020.48):
+/// the header's marker is the Danish agency's ETRS89 (ETRF2014) coordinate,
+/// 0.75 m from ITRF by then (E +0.56, N +0.50 m), as the day's mean iono-free
+/// fix shows with both coastnav and RTKLIB (E +0.45/+0.50, N +0.59/+0.64 m
+/// from the header); the antenna reference point is 0.216 m above the marker.
+#[allow(dead_code)]
+pub fn esbc_arp_m() -> Vector3<f64> {
+    let marker_etrf = Vector3::new(3582105.291, 532589.7313, 5232754.8054);
+    let marker = etrf2014_to_itrf2014(marker_etrf, 2020.48);
+    marker + EnuFrame::at(marker).rot.row(2).transpose() * 0.216
+}
+
 /// The real stations with a reference coordinate: (name, observations, navigation,
-/// reference ECEF in m). ZIMM: its IGS (CODE) coordinate; ESBC: the header's weak
-/// marker position plus the antenna reference point 0.216 m above it
+/// reference ECEF in m). ZIMM: its IGS (CODE) coordinate; ESBC: [`esbc_arp_m`]
 /// (tests/data/PROVENANCE.md).
 #[allow(dead_code)]
 pub fn real_stations() -> [(&'static str, &'static str, &'static str, Vector3<f64>); 2] {
-    let esbc_marker = Vector3::new(3582105.291, 532589.7313, 5232754.8054);
-    let up = EnuFrame::at(esbc_marker).rot.row(2).transpose();
     [
         (
             "ZIMM",
@@ -183,7 +203,7 @@ pub fn real_stations() -> [(&'static str, &'static str, &'static str, Vector3<f6
             "ESBC",
             "nav-solutions_data/ESBC00DNK_R_20201770000_01D_30S_MO.crx.gz",
             "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz",
-            esbc_marker + up * 0.216,
+            esbc_arp_m(),
         ),
     ]
 }
