@@ -251,8 +251,7 @@ fn esbc_beidou_beside_gps_and_galileo_no_worse_than_rtklib() {
         "nav-solutions_data/ESBC00DNK_R_20201770000_01D_30S_MO.crx.gz",
         "nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz",
     );
-    let marker = Vector3::new(3582105.291, 532589.7313, 5232754.8054);
-    let arp = marker + EnuFrame::at(marker).rot.row(2).transpose() * 0.216;
+    let arp = common::esbc_arp_m();
     let three = replay_systems(obs, nav, 5.0, GnssSet::of(&[Gnss::Gps, Gnss::Galileo, Gnss::Beidou]));
     let (h, v) = h95_v95(&three.fixes, arp);
     let rtk = rtklib_pos("ex_esbc_gec_single.pos");
