@@ -5,8 +5,8 @@
 use coastnav_core::gnss::sat_id::{Gnss, SatId};
 use coastnav_core::integrity::araim::{mhss, AraimConfig, AraimRow, RowKind, MAX_ROWS};
 use coastnav_core::nav::wls::{clock_design, design_of};
-use nalgebra::Vector3;
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
+use nalgebra::Vector3;
 
 /// Azimuth and elevation, deg, of ten satellites, and a post-fit residual, m.
 const SKY: [(f64, f64, f64); 10] = [

@@ -13,10 +13,16 @@ use common::data;
 
 const COLDSTART_UBX: &str = "nav-solutions_data/16dBatt_no_interference_coldstart.ubx.gz";
 
+const X20P_UBX: &str = "rtklibexplorer_GNSS_IMU/gnss_1730.ubx.gz";
+
 fn solutions(systems: GnssSet) -> Vec<Solution> {
+    solutions_of(COLDSTART_UBX, systems)
+}
+
+fn solutions_of(log: &str, systems: GnssSet) -> Vec<Solution> {
     let mut opts = ReplayOptions::default();
     opts.solver.constellations = systems;
-    let mut r = Replay::open(&data(COLDSTART_UBX), &[], &opts).unwrap();
+    let mut r = Replay::open(&data(log), &[], &opts).unwrap();
     let mut out = Vec::new();
     r.run(|s| {
         out.push(s.clone());
@@ -86,4 +92,51 @@ fn coldstart_uses_galileo_beside_gps() {
          {dh_both:.2} m (GPS alone {dh_gps:.2} m); ISB median step {steps:.3} m"
     );
     assert!(dh_both.abs() + 2.0 < dh_gps.abs(), "{dh_both} vs {dh_gps}");
+}
+
+/// The X20P walk: the receiver tracks BeiDou on B3I and B1C, not B1I, so BeiDou is
+/// solved with B3I (its D1 sets from the SFRBX on B3I, no group delay: the clock is
+/// B3I's), named `"B3I"` in `sats[].signal`. About 7 BeiDou satellites join the
+/// ~8 GPS + Galileo ones, their post-fit residuals as small as the others' (the
+/// 2-min log has no broadcast ionosphere, so B3I's, 1.54x L1's, is left in: metres).
+#[test]
+fn x20p_walk_solves_with_beidou_b3i() {
+    let gec = solutions_of(X20P_UBX, GnssSet::of(&[Gnss::Gps, Gnss::Galileo, Gnss::Beidou]));
+    let ge = solutions_of(X20P_UBX, GnssSet::of(&[Gnss::Gps, Gnss::Galileo]));
+    let fixes = |v: &[Solution]| v.iter().filter(|s| s.outcome.fix.is_ok()).count();
+    let beidou_used: Vec<f64> = gec
+        .iter()
+        .filter_map(|s| s.outcome.fix.as_ref().ok())
+        .map(|f| f.rows.iter().filter(|r| r.sat.gnss() == Gnss::Beidou).count() as f64)
+        .collect();
+    let resid = |g: Gnss| -> Vec<f64> {
+        gec.iter()
+            .filter_map(|s| s.outcome.fix.as_ref().ok())
+            .flat_map(|f| {
+                f.rows
+                    .iter()
+                    .zip(&f.residuals_m)
+                    .filter(move |(r, _)| r.sat.gnss() == g)
+            })
+            .map(|(_, v)| v.abs())
+            .collect()
+    };
+    let (bds, gal) = (median(resid(Gnss::Beidou)), median(resid(Gnss::Galileo)));
+    let signals: Vec<&str> = gec
+        .iter()
+        .flat_map(|s| s.outcome.sats.iter())
+        .filter(|s| s.sat.gnss() == Gnss::Beidou)
+        .filter_map(|s| s.signal)
+        .collect();
+    println!(
+        "X20P: {} fixes with BeiDou ({} without), median {} BeiDou used, median |residual| BeiDou {bds:.2} m, Galileo {gal:.2} m",
+        fixes(&gec),
+        fixes(&ge),
+        median(beidou_used.clone())
+    );
+    assert!(fixes(&gec) >= fixes(&ge) && fixes(&gec) > 400, "{} fixes", fixes(&gec));
+    assert!(median(beidou_used) >= 5.0);
+    assert!(!signals.is_empty() && signals.iter().all(|s| *s == "B3I"));
+    // measured: BeiDou 0.86 m, Galileo 0.38 m
+    assert!(bds < 2.0, "BeiDou median |residual| {bds} m");
 }

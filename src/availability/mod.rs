@@ -19,6 +19,7 @@ use coastnav_core::config::SolverConfig;
 use coastnav_core::gnss::constants::C_MPS;
 use coastnav_core::gnss::corrections::KlobucharParams;
 use coastnav_core::gnss::geodesy::Lla;
+use coastnav_core::gnss::signal::Signal;
 use coastnav_core::gnss::time::GpsTime;
 use coastnav_core::integrity::araim::{clock_row, mhss, satellite_row, AraimRow, MAX_ROWS};
 use coastnav_core::integrity::raim::RaimConfig;
@@ -164,6 +165,7 @@ impl Sample {
                 let state = s.state_at_transmit(t, 2.0e7);
                 let p = Prepared {
                     sat: s.sat,
+                    signal: Signal::primary(s.sat.gnss()),
                     pseudorange_m: (state.pos_ecef_m - rx_m).norm() - C_MPS * state.clock_s,
                     cno_dbhz: 0.0,
                     pr_sigma_m: None,

@@ -36,7 +36,8 @@ pub struct SatReport {
     /// `None` when used.
     pub unused: Option<Unused>,
     /// The signal or iono-free pair measured with (`"L1CA"`, `"E1+E5b"`), said
-    /// when `solver.frequencies` is dual.
+    /// when `solver.frequencies` is dual or a satellite's signal is not its
+    /// system's first choice (`"B3I"`).
     pub signal: Option<&'static str>,
 }
 
@@ -349,15 +350,17 @@ impl Engine {
         Ok(v.with_reported_scale(self.doppler_noise.scale()))
     }
 
-    /// Each satellite's signal as the JSON line says it, in dual-frequency mode.
+    /// Each satellite's signal as the JSON line says it, in dual-frequency mode or
+    /// when one is not its system's first choice (BeiDou B3I).
     fn signals(&self, obs: &EpochObs, combined: &[Option<Combined>]) -> Option<ArrayVec<&'static str, MAX_SV>> {
-        (self.cfg.frequencies == Frequencies::Dual).then(|| {
+        let other = obs.sats.iter().any(|o| o.signal.first_rank() != Some(0));
+        (self.cfg.frequencies == Frequencies::Dual || other).then(|| {
             obs.sats
                 .iter()
                 .enumerate()
                 .map(|(i, o)| match combined.get(i).copied().flatten() {
                     Some(c) => c.pair.as_str(),
-                    None => Signal::primary(o.sat.gnss()).as_str(),
+                    None => o.signal.as_str(),
                 })
                 .collect()
         })

@@ -20,6 +20,9 @@ pub const MAX_SV: usize = 48;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SatObs {
     pub sat: SatId,
+    /// The signal of the pseudorange, carrier and Doppler below (one of
+    /// [`Signal::firsts`] of its system).
+    pub signal: Signal,
     /// Raw pseudorange, m (receiver clock error included).
     pub pseudorange_m: f64,
     /// Carrier phase, cycles, if tracked.

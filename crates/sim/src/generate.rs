@@ -21,6 +21,7 @@ use coastnav_core::gnss::ephemeris::GpsEphemeris;
 use coastnav_core::gnss::geodesy::{EnuFrame, Lla};
 use coastnav_core::gnss::lnav::{encode_subframe, LnavContent, LnavDecoder, LnavOutput, WordPolarity};
 use coastnav_core::gnss::sat_id::SatId;
+use coastnav_core::gnss::signal::Signal;
 use coastnav_core::gnss::time::GpsTime;
 use coastnav_core::ingest::rinex::nav::read_nav;
 use coastnav_core::nav::iono_field;
@@ -660,6 +661,7 @@ fn measure(
             .sqrt();
     let obs = SatObs {
         sat: SatId::gps(eph.prn),
+        signal: Signal::GpsL1ca,
         pseudorange_m: pseudorange,
         carrier_cycles: Some(carrier_m / L1_WAVELENGTH_M + tr.ambiguity_cycles),
         doppler_hz: Some(doppler),

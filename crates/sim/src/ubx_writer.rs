@@ -73,6 +73,7 @@ pub fn sfrbx_gps(prn: u8, words: &[u32; 10]) -> Vec<u8> {
 mod tests {
     use super::*;
     use coastnav_core::gnss::sat_id::SatId;
+    use coastnav_core::gnss::signal::Signal;
     use coastnav_core::gnss::time::GpsTime;
     use coastnav_core::ingest::ubx::UbxDecoder;
     use coastnav_core::obs::IngestEvent;
@@ -80,6 +81,7 @@ mod tests {
     fn sat(prn: u8, pr: f64) -> SatObs {
         SatObs {
             sat: SatId::gps(prn),
+            signal: Signal::GpsL1ca,
             pseudorange_m: pr,
             carrier_cycles: Some(pr / 0.19),
             doppler_hz: Some(-1234.5),

@@ -10,6 +10,7 @@ use super::corrections::{KlobucharParams, UtcParams};
 use super::galileo::{GalNavSource, GalStore};
 use super::kepler::{Kepler, NodeFrame};
 use super::sat_id::{Gnss, SatId};
+use super::signal::Signal;
 use super::store::StoredSet;
 use super::time::{wrap_week, GpsTime, MAX_WEEK};
 
@@ -435,9 +436,15 @@ impl NavStore {
     }
 
     /// Position, velocity and single-frequency clock of `sat` at the transmit time
-    /// of a signal received at `t_rx` with raw pseudorange `pr_m`, from the set the
+    /// of `signal` received at `t_rx` with raw pseudorange `pr_m`, from the set the
     /// system's selection rule picks (Galileo: I/NAV, whose clock and BGD serve E1).
-    pub fn state_at_transmit(&self, sat: SatId, t_rx: &GpsTime, pr_m: f64) -> Result<SatState, EphemerisIssue> {
+    pub fn state_at_transmit(
+        &self,
+        sat: SatId,
+        signal: Signal,
+        t_rx: &GpsTime,
+        pr_m: f64,
+    ) -> Result<SatState, EphemerisIssue> {
         match sat.gnss() {
             Gnss::Gps => Ok(self.select(sat.prn(), t_rx)?.state_at_transmit(t_rx, pr_m)),
             Gnss::Galileo => Ok(self
@@ -445,7 +452,15 @@ impl NavStore {
                 .select(sat.prn(), GalNavSource::Inav, t_rx)?
                 .state_at_transmit(t_rx, pr_m)),
             // BDT = GPST - 14 s and the GEOs' frame are the set's own (`gnss::beidou`)
-            Gnss::Beidou => Ok(self.beidou.select(sat.prn(), t_rx)?.state_at_transmit(t_rx, pr_m)),
+            Gnss::Beidou => {
+                let e = self.beidou.select(sat.prn(), t_rx)?;
+                let mut state = e.state_at_transmit(t_rx, pr_m);
+                // the clock is B3I's; the state has B1I's TGD1 taken off (ICD B1I 5.2.4.10)
+                if signal == Signal::BdsB3i {
+                    state.clock_s += e.tgd1_s;
+                }
+                Ok(state)
+            }
             _ => Err(EphemerisIssue::NoEphemeris),
         }
     }

@@ -11,6 +11,8 @@ pub const L5_HZ: f64 = 1_176.45e6;
 pub const E5B_HZ: f64 = 1_207.14e6;
 /// BeiDou B1I, Hz (BDS-SIS-ICD-B1I-3.0, 3.1: 1561.098 MHz, 152.6 x 10.23 MHz).
 pub const B1I_HZ: f64 = 1_561.098e6;
+/// BeiDou B3I, Hz (BDS-SIS-ICD-B3I-1.0, 3.1: 1268.52 MHz, 124 x 10.23 MHz).
+pub const B3I_HZ: f64 = 1_268.52e6;
 
 /// One ranging signal of one system.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -32,16 +34,32 @@ pub enum Signal {
     GalE5b,
     /// BeiDou B1I (D1 from the MEO/IGSO satellites, D2 from the GEOs).
     BdsB1i,
+    /// BeiDou B3I (the same D1/D2 messages): the broadcast clock's own signal, so
+    /// no group delay applies (BDS-SIS-ICD-B1I-3.0, 5.2.4.10).
+    BdsB3i,
 }
 
 impl Signal {
-    /// The signal every satellite of `gnss` is solved with on its own (L1 C/A, E1).
-    pub fn primary(gnss: Gnss) -> Signal {
+    /// The signals a satellite of `gnss` is solved with on its own, the preferred
+    /// first: L1 C/A; E1; B1I, else B3I (receivers such as the X20 track B3I and
+    /// B1C, not B1I, and B1C's B-CNAV1 message is not decoded).
+    pub fn firsts(gnss: Gnss) -> &'static [Signal] {
         match gnss {
-            Gnss::Galileo => Signal::GalE1,
-            Gnss::Beidou => Signal::BdsB1i,
-            _ => Signal::GpsL1ca,
+            Gnss::Galileo => &[Signal::GalE1],
+            Gnss::Beidou => &[Signal::BdsB1i, Signal::BdsB3i],
+            _ => &[Signal::GpsL1ca],
         }
+    }
+
+    /// The preferred of [`Signal::firsts`].
+    pub fn primary(gnss: Gnss) -> Signal {
+        Signal::firsts(gnss)[0]
+    }
+
+    /// Whether a satellite may be solved with this signal on its own, and how much
+    /// less it is preferred than the system's first (0: the first).
+    pub fn first_rank(self) -> Option<usize> {
+        Signal::firsts(self.gnss()).iter().position(|s| *s == self)
     }
 
     pub fn freq_hz(self) -> f64 {
@@ -51,6 +69,7 @@ impl Signal {
             Signal::GpsL5 | Signal::GalE5a => L5_HZ,
             Signal::GalE5b => E5B_HZ,
             Signal::BdsB1i => B1I_HZ,
+            Signal::BdsB3i => B3I_HZ,
         }
     }
 
@@ -79,6 +98,7 @@ impl Signal {
             Signal::GalE5a => "E5a",
             Signal::GalE5b => "E5b",
             Signal::BdsB1i => "B1I",
+            Signal::BdsB3i => "B3I",
         }
     }
 
@@ -99,7 +119,7 @@ impl Signal {
     pub fn gnss(self) -> Gnss {
         match self {
             Signal::GalE1 | Signal::GalE5a | Signal::GalE5b => Gnss::Galileo,
-            Signal::BdsB1i => Gnss::Beidou,
+            Signal::BdsB1i | Signal::BdsB3i => Gnss::Beidou,
             _ => Gnss::Gps,
         }
     }
@@ -107,7 +127,8 @@ impl Signal {
     /// The u-blox RXM-RAWX signal of (gnssId's system, sigId), if the engine reads it
     /// (u-blox F9/X20 interface description, "GNSS signal identifiers": GPS 0 L1C/A,
     /// 3 L2 CL, 4 L2 CM, 6 L5 I, 7 L5 Q; Galileo 0 E1 C, 1 E1 B, 3 E5a I, 4 E5a Q,
-    /// 5 E5b I, 6 E5b Q; BeiDou 0 B1I D1, 1 B1I D2; RTKLIB's ublox.c reads them alike).
+    /// 5 E5b I, 6 E5b Q; BeiDou 0 B1I D1, 1 B1I D2, 4 B3I D1, 10 B3I D2; RTKLIB's
+    /// ublox.c reads them alike).
     pub fn from_ubx(gnss: Gnss, sig_id: u8) -> Option<Signal> {
         Some(match (gnss, sig_id) {
             (Gnss::Gps, 0) => Signal::GpsL1ca,
@@ -117,6 +138,7 @@ impl Signal {
             (Gnss::Galileo, 3 | 4) => Signal::GalE5a,
             (Gnss::Galileo, 5 | 6) => Signal::GalE5b,
             (Gnss::Beidou, 0 | 1) => Signal::BdsB1i,
+            (Gnss::Beidou, 4 | 10) => Signal::BdsB3i,
             _ => return None,
         })
     }
@@ -188,6 +210,7 @@ mod tests {
             (Signal::GpsL5, 115.0),
             (Signal::GalE5a, 115.0),
             (Signal::GalE5b, 118.0),
+            (Signal::BdsB3i, 124.0),
         ] {
             assert_eq!(s.freq_hz(), k * 10.23e6, "{s:?}");
         }
@@ -204,6 +227,10 @@ mod tests {
         assert_eq!(Signal::from_ubx(Gnss::Beidou, 0), Some(Signal::BdsB1i));
         assert_eq!(Signal::from_ubx(Gnss::Beidou, 1), Some(Signal::BdsB1i));
         assert_eq!(Signal::from_ubx(Gnss::Beidou, 2), None); // B2I
+        assert_eq!(Signal::from_ubx(Gnss::Beidou, 4), Some(Signal::BdsB3i));
+        assert_eq!(Signal::from_ubx(Gnss::Beidou, 5), None); // B1C
+        assert_eq!(Signal::BdsB3i.first_rank(), Some(1));
+        assert_eq!(Signal::GalE5a.first_rank(), None);
         assert_eq!(Signal::primary(Gnss::Beidou), Signal::BdsB1i);
         assert!((Signal::BdsB1i.iono_factor() - 1.018_43).abs() < 1e-5);
         assert_eq!(Signal::GpsL1ca.iono_factor(), 1.0);

@@ -28,7 +28,7 @@ use super::sfrbx::{NavMessages, QzssStore, SfrbxCounts};
 
 use crate::ubx::{
     GNSS_GPS, NAV_CLOCK, NAV_PVT, OVERHEAD, RAWX_HEADER_LEN, RAWX_MEAS_LEN, REC_CLK_RESET, REC_LEAP_VALID, RXM_RAWX,
-    RXM_SFRBX, SIG_GPS_L1CA, SYNC, TRK_CP_VALID, TRK_PR_VALID,
+    RXM_SFRBX, SYNC, TRK_CP_VALID, TRK_PR_VALID,
 };
 
 /// NAV-TIMEGPS valid flags bit 1: weekValid (u-blox interface description).
@@ -65,22 +65,14 @@ pub struct UbxCounts {
     pub other_messages: u64,
 }
 
-/// Galileo E1-C (pilot) and E1-B (data): u-blox sigId 0 and 1 (protocol 27+;
-/// earlier receivers report 0 for every signal, and track only E1 on Galileo).
-const SIG_GAL_E1: [u8; 2] = [0, 1];
-
-/// The satellite of a RAWX measurement on a signal the engine solves with (GPS L1
-/// C/A, Galileo E1: both at 1575.42 MHz; BeiDou B1I, sigId 0 D1 or 1 D2), `None`
-/// for any other signal or an svId outside its system's range.
-fn solved_sat(m: &ublox::rxm_rawx::RxmRawxInfoRef<'_>) -> Option<SatId> {
+/// The satellite and signal of a RAWX measurement on a signal the engine solves
+/// with on its own ([`Signal::firsts`]: GPS L1 C/A, Galileo E1 C or B, BeiDou B1I
+/// else B3I; protocols before 27 report sigId 0 for every signal, which reads as
+/// the first), `None` for any other signal or an svId outside its system's range.
+fn solved_sat(m: &ublox::rxm_rawx::RxmRawxInfoRef<'_>) -> Option<(SatId, Signal)> {
     let gnss = Gnss::from_ubx(m.gnss_id())?;
-    let solved = match gnss {
-        Gnss::Gps => m.reserved2() == SIG_GPS_L1CA,
-        Gnss::Galileo => SIG_GAL_E1.contains(&m.reserved2()),
-        Gnss::Beidou => Signal::from_ubx(gnss, m.reserved2()) == Some(Signal::BdsB1i),
-        _ => false,
-    };
-    solved.then(|| SatId::new(gnss, m.sv_id())).flatten()
+    let signal = Signal::from_ubx(gnss, m.reserved2()).filter(|s| s.first_rank().is_some())?;
+    Some((SatId::new(gnss, m.sv_id())?, signal))
 }
 
 /// prStdev: 0.01 m * 2^n (u-blox interface description).
@@ -96,10 +88,10 @@ fn add_second(m: &ublox::rxm_rawx::RxmRawxInfoRef<'_>, epoch: &mut EpochObs) {
     let Some(gnss) = Gnss::from_ubx(m.gnss_id()).filter(|_| trk & TRK_PR_VALID != 0) else {
         return;
     };
-    let Some(signal) = Signal::from_ubx(gnss, m.reserved2()).filter(|s| *s != Signal::primary(gnss)) else {
+    let rank = |s: Signal| Signal::second_preference(gnss).iter().position(|p| *p == s);
+    let Some(signal) = Signal::from_ubx(gnss, m.reserved2()).filter(|s| rank(*s).is_some()) else {
         return;
     };
-    let rank = |s: Signal| Signal::second_preference(gnss).iter().position(|p| *p == s);
     let Some(sat) = SatId::new(gnss, m.sv_id()) else { return };
     let Some(s) = epoch.sats.iter_mut().find(|s| s.sat == sat) else {
         return;
@@ -122,7 +114,7 @@ fn add_second(m: &ublox::rxm_rawx::RxmRawxInfoRef<'_>, epoch: &mut EpochObs) {
 fn untimed(r: &ublox::rxm_rawx::RxmRawxRef<'_>) -> UntimedEpoch {
     let mut epoch = UntimedEpoch::default();
     for m in r.measurements() {
-        let Some(sat) = solved_sat(&m) else { continue };
+        let Some((sat, _)) = solved_sat(&m) else { continue };
         if !epoch.sats.iter().any(|s| s.sat == sat) && !epoch.sats.is_full() {
             epoch.sats.push(SatSeen {
                 sat,
@@ -376,14 +368,19 @@ impl State<'_> {
         };
         for m in r.measurements() {
             let trk = m.trk_stat_raw();
-            let Some(sat) = solved_sat(&m).filter(|_| trk & TRK_PR_VALID != 0) else {
+            let Some((sat, signal)) = solved_sat(&m).filter(|_| trk & TRK_PR_VALID != 0) else {
                 continue;
             };
-            if epoch.sats.iter().any(|s| s.sat == sat) || epoch.sats.is_full() {
-                continue;
-            }
-            epoch.sats.push(SatObs {
+            // one signal per satellite: the system's preferred of those tracked
+            let slot = match epoch.sats.iter().position(|s| s.sat == sat) {
+                Some(i) if signal.first_rank() < epoch.sats[i].signal.first_rank() => i,
+                Some(_) => continue,
+                None if epoch.sats.is_full() => continue,
+                None => epoch.sats.len(),
+            };
+            let obs = SatObs {
                 sat,
+                signal,
                 pseudorange_m: m.pr_mes(),
                 carrier_cycles: (trk & TRK_CP_VALID != 0).then_some(m.cp_mes()),
                 doppler_hz: Some(m.do_mes() as f64),
@@ -391,7 +388,11 @@ impl State<'_> {
                 pr_sigma_m: Some(pr_sigma_m(&m)),
                 lock_time_s: Some(m.lock_time() as f64 * 1e-3),
                 second: None,
-            });
+            };
+            match epoch.sats.get_mut(slot) {
+                Some(old) => *old = obs,
+                None => epoch.sats.push(obs),
+            }
         }
         for m in r.measurements() {
             add_second(&m, &mut epoch);

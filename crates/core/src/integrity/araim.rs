@@ -404,7 +404,10 @@ fn constellation_modes(rows: &[AraimRow], cfg: &AraimConfig) -> (ArrayVec<Mode, 
         modes.push(Mode { removed, p: p_const(g) });
         left_out += p_const(g) * any_other;
         // two constellations at once
-        left_out += systems[i + 1..].iter().map(|(h, _)| p_const(g) * p_const(*h)).sum::<f64>();
+        left_out += systems[i + 1..]
+            .iter()
+            .map(|(h, _)| p_const(g) * p_const(*h))
+            .sum::<f64>();
     }
     (modes, left_out)
 }
@@ -514,8 +517,7 @@ struct Geometry<'a> {
 impl<'a> Geometry<'a> {
     fn new(rows: &'a [AraimRow]) -> Option<Self> {
         let gw: ArrayVec<UnkVector, MAX_ROWS> = rows.iter().map(|r| r.g_enu / (r.sigma_w_m * r.sigma_w_m)).collect();
-        let info: ArrayVec<UnkMatrix, MAX_ROWS> =
-            rows.iter().zip(&gw).map(|(r, w)| w * r.g_enu.transpose()).collect();
+        let info: ArrayVec<UnkMatrix, MAX_ROWS> = rows.iter().zip(&gw).map(|(r, w)| w * r.g_enu.transpose()).collect();
         let cov = covariance(info.iter().fold(isb_prior(), |sum, m| sum + m))?;
         let s0 = gw.iter().map(|w| enu_gain(&cov, w)).collect();
         Some(Geometry {

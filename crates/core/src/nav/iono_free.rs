@@ -69,7 +69,7 @@ pub fn combine(s: &SatObs) -> Option<(SatObs, Combined)> {
     let second = s.second?;
     let (first, first_code_m) = match second.l1p_code_m {
         Some(p1) if second.signal == Signal::GpsL2p => (Signal::GpsL1p, p1),
-        _ => (Signal::primary(s.sat.gnss()), s.pseudorange_m),
+        _ => (s.signal, s.pseudorange_m),
     };
     let pair = Pair::new(first, second.signal).filter(|p| p.second.gnss() == s.sat.gnss())?;
     if !(first_code_m.is_finite() && second.pseudorange_m.is_finite()) {
@@ -205,6 +205,7 @@ mod tests {
         let (l1, l2) = (C_MPS / f1, C_MPS / f2);
         let s = SatObs {
             sat: SatId::gps(7),
+            signal: Signal::GpsL1ca,
             pseudorange_m: range + i1,
             carrier_cycles: Some((range - i1 + 1000.0 * l1) / l1),
             doppler_hz: Some(100.0),
@@ -280,6 +281,7 @@ mod tests {
         let t = GpsTime::new(2111, 346_000.0);
         let obs = |second: Signal| SatObs {
             sat: SatId::new(Gnss::Galileo, 11).unwrap(),
+            signal: Signal::GalE1,
             pseudorange_m: 2.4e7,
             carrier_cycles: None,
             doppler_hz: None,
@@ -344,6 +346,7 @@ mod tests {
             for prn in 1..=4 {
                 e.sats.push(SatObs {
                     sat: SatId::gps(prn),
+                    signal: Signal::GpsL1ca,
                     pseudorange_m: range + i1,
                     carrier_cycles: Some((range - i1) / l1),
                     doppler_hz: Some(-(100.0 - 0.02) / l1),

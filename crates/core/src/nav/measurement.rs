@@ -261,6 +261,8 @@ impl Unused {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Prepared {
     pub sat: SatId,
+    /// The signal of the pseudorange (the first of an iono-free pair).
+    pub signal: Signal,
     pub pseudorange_m: f64,
     pub cno_dbhz: f64,
     /// The receiver's own 1-sigma of this pseudorange, m, when it reports one.
@@ -277,9 +279,12 @@ pub fn prepare(obs: &SatObs, t_rx: &GpsTime, nav: &NavStore) -> Result<Prepared,
     if !pr.is_finite() || !(PR_MIN_M..=PR_MAX_M).contains(&pr) {
         return Err(Unused::InvalidPseudorange);
     }
-    let state = nav.state_at_transmit(obs.sat, t_rx, pr).map_err(Unused::Ephemeris)?;
+    let state = nav
+        .state_at_transmit(obs.sat, obs.signal, t_rx, pr)
+        .map_err(Unused::Ephemeris)?;
     Ok(Prepared {
         sat: obs.sat,
+        signal: obs.signal,
         pseudorange_m: pr,
         cno_dbhz: obs.cno_dbhz,
         pr_sigma_m: obs.pr_sigma_m,
@@ -417,8 +422,9 @@ pub fn atmosphere(
     if el < cfg.elevation_mask_deg.to_radians() {
         return Err(Unused::BelowMask);
     }
-    // L1's delay and its sigma, scaled to the satellite's own signal (B1I: 1.8 % more)
-    let iono_factor = Signal::primary(p.sat.gnss()).iono_factor();
+    // L1's delay and its sigma, scaled to the satellite's own signal (B1I: 1.8 % more,
+    // B3I 54 %)
+    let iono_factor = p.signal.iono_factor();
     let klobuchar = |k: &KlobucharParams| {
         let mut d = k.delay(rx.lla.lat_rad, rx.lla.lon_rad, az, el, rx.tow_s);
         d.delay_m *= iono_factor;

@@ -485,10 +485,10 @@ fn carrier_m(s: &SatObs) -> Option<f64> {
         .map(|c| c * wavelength_m(s))
 }
 
-/// The wavelength of a satellite's carrier cycles and Doppler: its primary
+/// The wavelength of a satellite's carrier cycles and Doppler: its first
 /// signal's (an iono-free combination's carrier is in L1/E1 cycles too).
 fn wavelength_m(s: &SatObs) -> f64 {
-    Signal::primary(s.sat.gnss()).wavelength_m()
+    s.signal.wavelength_m()
 }
 
 /// One satellite's code against its carrier-propagated smoothed value.
@@ -520,6 +520,7 @@ mod tests {
         };
         e.sats.push(SatObs {
             sat: SatId::gps(3),
+            signal: Signal::GpsL1ca,
             pseudorange_m: pr,
             carrier_cycles: Some(cp_m / L1_WAVELENGTH_M),
             doppler_hz: None,
@@ -580,6 +581,7 @@ mod tests {
                 let carrier = range - 1234.5 + if carrier_moves { jump } else { 0.0 };
                 e.sats.push(SatObs {
                     sat: SatId::gps(prn),
+                    signal: Signal::GpsL1ca,
                     pseudorange_m: range + jump + noise,
                     carrier_cycles: Some(carrier / L1_WAVELENGTH_M),
                     doppler_hz: Some(-rate / L1_WAVELENGTH_M),
@@ -627,6 +629,7 @@ mod tests {
             for prn in 1..=6u8 {
                 e.sats.push(SatObs {
                     sat: SatId::gps(prn),
+                    signal: Signal::GpsL1ca,
                     pseudorange_m: range(prn) + code_offset_m(prn, k),
                     carrier_cycles: Some((range(prn) - 1234.5) / L1_WAVELENGTH_M),
                     doppler_hz: Some(-250.0 * prn as f64 / L1_WAVELENGTH_M),

@@ -16,7 +16,6 @@ use super::wls::WlsFix;
 use crate::gnss::constants::{C_MPS, L1_HZ, OMEGA_E_RADPS};
 use crate::gnss::ephemeris::SatState;
 use crate::gnss::sat_id::SatId;
-use crate::gnss::signal::Signal;
 use crate::obs::{SatObs, MAX_SV};
 
 /// GPS L1 wavelength, m (IS-GPS-200 3.3.1.1: c / 1575.42 MHz).
@@ -188,7 +187,7 @@ fn doppler_row(
         return None;
     }
     let s = &p.state;
-    let observed_mps = -Signal::primary(p.sat.gnss()).wavelength_m() * doppler_hz;
+    let observed_mps = -p.signal.wavelength_m() * doppler_hz;
     // the model is linear in v_r: what does not depend on it goes to z, the rest to h
     let sagnac_rx = OMEGA_E_RADPS / C_MPS * Vector3::new(-s.pos_ecef_m.y, s.pos_ecef_m.x, 0.0);
     let h_v = sagnac_rx - los * light_time_factor(s, los);
@@ -353,6 +352,7 @@ fn divide_out(drift_mps: f64, var_m2ps2: f64, p: &DopplerRow) -> Option<DriftMea
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gnss::signal::Signal;
 
     /// A stand-in for the chi-square quantile (the real one is `integrity::stats`',
     /// a layer above): 20 + dof at 1e-5, monotone in both.
@@ -397,6 +397,7 @@ mod tests {
             let id = SatId::gps(k as u8 + 1);
             prepared.push(Prepared {
                 sat: id,
+                signal: Signal::primary(id.gnss()),
                 pseudorange_m: 21_000_000.0,
                 cno_dbhz: 45.0,
                 pr_sigma_m: None,
@@ -405,6 +406,7 @@ mod tests {
             });
             sats.push(SatObs {
                 sat: id,
+                signal: Signal::primary(id.gnss()),
                 pseudorange_m: 21_000_000.0,
                 carrier_cycles: None,
                 doppler_hz: Some(-rate / L1_WAVELENGTH_M),

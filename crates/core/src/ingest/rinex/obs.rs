@@ -87,6 +87,9 @@ pub struct ObsSkipCounts {
 /// factors (RINEX 3 SYS / SCALE FACTOR: the file holds value x factor).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 struct Columns {
+    /// The signal of `code`, `phase`, `doppler` and `cno` (RINEX 2: none named,
+    /// the system's first).
+    signal: Option<Signal>,
     code: Option<(usize, f64)>,
     phase: Option<(usize, f64)>,
     doppler: Option<(usize, f64)>,
@@ -495,6 +498,7 @@ impl ObsReader {
         let lost_lock = self.lost_lock(cols.phase);
         let obs = SatObs {
             sat,
+            signal: cols.signal.unwrap_or(Signal::primary(sat.gnss())),
             pseudorange_m,
             carrier_cycles: phase,
             doppler_hz: doppler,
@@ -748,13 +752,14 @@ fn scale_factors(p: &mut HeaderParser, line: &[u8]) -> Result<(), String> {
 }
 
 /// The RINEX 3 band and attribute of the signal read per system, in preference
-/// order: GPS L1 C/A; Galileo E1 pilot (C), pilot + data (X), data (B); BeiDou B1I,
-/// band 2 from RINEX 3.02 on, band 1 in 3.01 (RINEX 3.05 table 5, 5.12).
-fn primary_codes(gnss: Gnss) -> &'static [&'static str] {
+/// order ([`Signal::firsts`]): GPS L1 C/A; Galileo E1 pilot (C), pilot + data (X),
+/// data (B); BeiDou B1I, band 2 from RINEX 3.02 on, band 1 in 3.01, else B3I
+/// (RINEX 3.05 table 5, 5.12).
+fn primary_codes(gnss: Gnss) -> &'static [(&'static str, Signal)] {
     match gnss {
-        Gnss::Galileo => &["1C", "1X", "1B"],
-        Gnss::Beidou => &["2I", "1I"],
-        _ => &["1C"],
+        Gnss::Galileo => &[("1C", Signal::GalE1), ("1X", Signal::GalE1), ("1B", Signal::GalE1)],
+        Gnss::Beidou => &[("2I", Signal::BdsB1i), ("1I", Signal::BdsB1i), ("6I", Signal::BdsB3i)],
+        _ => &[("1C", Signal::GpsL1ca)],
     }
 }
 
@@ -788,8 +793,12 @@ fn columns(h: &ObsHeader, p: &HeaderParser, gnss: Gnss) -> Columns {
     let attr = if v2 {
         None
     } else {
-        primary_codes(gnss).iter().copied().find(|c| find('C', Some(c)).is_some())
+        primary_codes(gnss)
+            .iter()
+            .copied()
+            .find(|(c, _)| find('C', Some(c)).is_some())
     };
+    let (attr, signal) = (attr.map(|(c, _)| c), attr.map(|(_, s)| s));
     if !v2 && attr.is_none() {
         return Columns::default();
     }
@@ -812,6 +821,7 @@ fn columns(h: &ObsHeader, p: &HeaderParser, gnss: Gnss) -> Columns {
         *slot = Some(c);
     }
     Columns {
+        signal,
         code: find('C', attr),
         phase: find('L', attr),
         doppler: find('D', attr),
@@ -1065,6 +1075,28 @@ E03  24000001.000    24000005.000    24000007.000    99000007.0001
             (e3.signal, e3.pseudorange_m, e3.lock_time_s),
             (Signal::GalE5b, 24000007.0, Some(0.0))
         );
+    }
+
+    /// BeiDou's first signal: B1I (`C2I`) where the file has it, else B3I (`C6I`);
+    /// each satellite's observation says which.
+    #[test]
+    fn beidou_b1i_else_b3i() {
+        let epoch = |types: &str| {
+            let text = format!(
+                "     3.04           OBSERVATION DATA    M: Mixed            RINEX VERSION / TYPE
+{types:<60}SYS / # / OBS TYPES
+  2020    06    25    00    00    0.0000000     GPS         TIME OF FIRST OBS
+                                                            END OF HEADER
+> 2020 06 25 00 00  0.0000000  0  1
+C11  22000001.000    22000006.000
+"
+            );
+            let s = reader(&text).next().unwrap().unwrap().sats[0];
+            (s.signal, s.pseudorange_m)
+        };
+        assert_eq!(epoch("C    2 C2I C6I"), (Signal::BdsB1i, 22000001.0));
+        assert_eq!(epoch("C    2 C6I C7I"), (Signal::BdsB3i, 22000001.0));
+        assert_eq!(epoch("C    2 C1X C6I"), (Signal::BdsB3i, 22000006.0));
     }
 
     #[test]
