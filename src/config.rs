@@ -173,6 +173,7 @@ mod tests {
         ("solver.araim.p_sat", "2.0"),
         ("solver.araim.p_const", "1"),
         ("solver.araim.p_const_galileo", "1"),
+        ("solver.araim.p_const_beidou", "1"),
         ("solver.araim.p_clock", "-1e-5"),
         ("solver.araim.p_thres", "0"),
         ("solver.araim.p_hmi_vert", "1"),
