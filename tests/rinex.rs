@@ -173,8 +173,8 @@ fn esbc_gzip_crinex3_matches_crx2rnx() {
 
     let (epochs, r) = read_all(&path);
     assert_eq!(epochs.len(), 2880);
-    // GPS L1 C/A and Galileo E1 (C1C) records
-    assert_eq!(sat_count(&epochs), 57_685);
+    // GPS L1 C/A and Galileo E1 (C1C) records, BeiDou B1I (C2I) ones
+    assert_eq!(sat_count(&epochs), 90_954);
     let gps = epochs.iter().flat_map(|e| &e.sats).filter(|s| s.sat.is_gps()).count();
     assert_eq!(gps, 33_356);
     assert_eq!(epochs[0].time, GpsTime::new(2111, 4.0 * 86_400.0));

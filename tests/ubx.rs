@@ -32,7 +32,8 @@ fn run(rel: &str) -> Run {
         s.outcome
             .sats
             .iter()
-            .filter(|r| !matches!(r.unused, Some(Unused::Ephemeris(_))))
+            // a satellite of a system not solved with (BeiDou by default) waits for nothing
+            .filter(|r| !matches!(r.unused, Some(Unused::Ephemeris(_) | Unused::NotEnabled)))
             .count()
             >= 4
     });
