@@ -200,8 +200,8 @@ fn esbc_gzip_crinex3_matches_crx2rnx() {
         (3.05, "ESBC00DNK", "SEPT POLARX5")
     );
     assert_eq!(h.antenna_delta_hen_m, [0.216, 0.0, 0.0]);
-    // GLONASS, BeiDou, QZSS, SBAS records
-    assert_eq!(r.skipped().other_system_sats, 73_031);
+    // GLONASS, QZSS, SBAS records (BeiDou's 33,325 are read: 33,269 with C2I)
+    assert_eq!(r.skipped().other_system_sats, 39_706);
 }
 
 /// `07590920.05o` compressed by RNX2CRX 4.1.0 (CRINEX 1.0): header and the first three epochs.
