@@ -173,8 +173,8 @@ fn esbc_gzip_crinex3_matches_crx2rnx() {
 
     let (epochs, r) = read_all(&path);
     assert_eq!(epochs.len(), 2880);
-    // GPS L1 C/A and Galileo E1 (C1C) records
-    assert_eq!(sat_count(&epochs), 57_685);
+    // GPS L1 C/A and Galileo E1 (C1C) records, BeiDou B1I (C2I) ones
+    assert_eq!(sat_count(&epochs), 90_954);
     let gps = epochs.iter().flat_map(|e| &e.sats).filter(|s| s.sat.is_gps()).count();
     assert_eq!(gps, 33_356);
     assert_eq!(epochs[0].time, GpsTime::new(2111, 4.0 * 86_400.0));
@@ -200,8 +200,8 @@ fn esbc_gzip_crinex3_matches_crx2rnx() {
         (3.05, "ESBC00DNK", "SEPT POLARX5")
     );
     assert_eq!(h.antenna_delta_hen_m, [0.216, 0.0, 0.0]);
-    // GLONASS, BeiDou, QZSS, SBAS records
-    assert_eq!(r.skipped().other_system_sats, 73_031);
+    // GLONASS, QZSS, SBAS records (BeiDou's 33,325 are read: 33,269 with C2I)
+    assert_eq!(r.skipped().other_system_sats, 39_706);
 }
 
 /// `07590920.05o` compressed by RNX2CRX 4.1.0 (CRINEX 1.0): header and the first three epochs.

@@ -3,6 +3,7 @@
 
 use arrayvec::ArrayVec;
 
+use crate::gnss::beidou::BdsEphemeris;
 use crate::gnss::corrections::{KlobucharParams, UtcParams};
 use crate::gnss::ephemeris::GpsEphemeris;
 use crate::gnss::galileo::GalEphemeris;
@@ -19,6 +20,9 @@ pub const MAX_SV: usize = 48;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SatObs {
     pub sat: SatId,
+    /// The signal of the pseudorange, carrier and Doppler below (one of
+    /// [`Signal::firsts`] of its system).
+    pub signal: Signal,
     /// Raw pseudorange, m (receiver clock error included).
     pub pseudorange_m: f64,
     /// Carrier phase, cycles, if tracked.
@@ -117,6 +121,7 @@ pub enum IngestEvent {
     Observations(EpochObs),
     Ephemeris(GpsEphemeris),
     GalEphemeris(GalEphemeris),
+    BdsEphemeris(BdsEphemeris),
     Iono(KlobucharParams),
     Utc(UtcParams),
     ReceiverFix(ReceiverFix),

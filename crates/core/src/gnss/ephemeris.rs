@@ -4,11 +4,13 @@
 
 use nalgebra::Vector3;
 
+use super::beidou::{bds_store, BdsStore};
 use super::constants::{F_REL_S_PER_SQRT_M, MAX_GPS_PRN, MU_M3PS2, OMEGA_E_RADPS};
 use super::corrections::{KlobucharParams, UtcParams};
 use super::galileo::{GalNavSource, GalStore};
 use super::kepler::{Kepler, NodeFrame};
 use super::sat_id::{Gnss, SatId};
+use super::signal::Signal;
 use super::store::StoredSet;
 use super::time::{wrap_week, GpsTime, MAX_WEEK};
 
@@ -404,14 +406,21 @@ const MAX_EPH_PER_PRN: usize = 48;
 
 /// Everything broadcast that the solver needs: ephemerides per PRN (with the
 /// selection rule), the Klobuchar coefficients and the UTC parameters; the
-/// Galileo sets beside the GPS ones.
-#[derive(Debug, Clone, Default)]
+/// Galileo and BeiDou sets beside the GPS ones.
+#[derive(Debug, Clone)]
 pub struct NavStore {
     by_prn: Vec<Vec<GpsEphemeris>>,
     pub galileo: GalStore,
+    pub beidou: BdsStore,
     pub iono: Option<KlobucharParams>,
     pub utc: Option<UtcParams>,
     rejected: u64,
+}
+
+impl Default for NavStore {
+    fn default() -> Self {
+        NavStore::new()
+    }
 }
 
 impl NavStore {
@@ -419,6 +428,7 @@ impl NavStore {
         NavStore {
             by_prn: vec![Vec::new(); MAX_GPS_PRN as usize + 1],
             galileo: GalStore::new(),
+            beidou: bds_store(),
             iono: None,
             utc: None,
             rejected: 0,
@@ -426,15 +436,31 @@ impl NavStore {
     }
 
     /// Position, velocity and single-frequency clock of `sat` at the transmit time
-    /// of a signal received at `t_rx` with raw pseudorange `pr_m`, from the set the
+    /// of `signal` received at `t_rx` with raw pseudorange `pr_m`, from the set the
     /// system's selection rule picks (Galileo: I/NAV, whose clock and BGD serve E1).
-    pub fn state_at_transmit(&self, sat: SatId, t_rx: &GpsTime, pr_m: f64) -> Result<SatState, EphemerisIssue> {
+    pub fn state_at_transmit(
+        &self,
+        sat: SatId,
+        signal: Signal,
+        t_rx: &GpsTime,
+        pr_m: f64,
+    ) -> Result<SatState, EphemerisIssue> {
         match sat.gnss() {
             Gnss::Gps => Ok(self.select(sat.prn(), t_rx)?.state_at_transmit(t_rx, pr_m)),
             Gnss::Galileo => Ok(self
                 .galileo
                 .select(sat.prn(), GalNavSource::Inav, t_rx)?
                 .state_at_transmit(t_rx, pr_m)),
+            // BDT = GPST - 14 s and the GEOs' frame are the set's own (`gnss::beidou`)
+            Gnss::Beidou => {
+                let e = self.beidou.select(sat.prn(), t_rx)?;
+                let mut state = e.state_at_transmit(t_rx, pr_m);
+                // the clock is B3I's; the state has B1I's TGD1 taken off (ICD B1I 5.2.4.10)
+                if signal == Signal::BdsB3i {
+                    state.clock_s += e.tgd1_s;
+                }
+                Ok(state)
+            }
             _ => Err(EphemerisIssue::NoEphemeris),
         }
     }
