@@ -107,7 +107,7 @@ fn tcxo_steps(c: &mut Criterion) {
     let mut epochs = Vec::new();
     for ev in coastnav_core::ingest::recording::UbxFile::open(&path).unwrap() {
         match ev.unwrap() {
-            coastnav_core::obs::IngestEvent::Observations(o) if epochs.len() < 600 => epochs.push(o),
+            coastnav_core::obs::IngestEvent::Observations(o) if epochs.len() < 600 => epochs.push(*o),
             coastnav_core::obs::IngestEvent::Ephemeris(e) => {
                 store.insert(e);
             }

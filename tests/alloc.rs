@@ -105,7 +105,7 @@ fn session_push_into_does_not_allocate() {
     let (epochs, store) = zimm();
     let mut session = Session::new(Engine::default(), store);
     let mut out = Vec::with_capacity(2);
-    let mut events = epochs.into_iter().map(IngestEvent::Observations);
+    let mut events = epochs.into_iter().map(|o| IngestEvent::Observations(Box::new(o)));
     for ev in events.by_ref().take(10) {
         session.push_into(ev, &mut out);
         out.clear();
@@ -134,7 +134,7 @@ fn velocity_solve_does_not_allocate() {
     let (mut epochs, mut store) = (Vec::new(), NavStore::new());
     for ev in coastnav_core::ingest::recording::UbxFile::open(&path).unwrap() {
         match ev.unwrap() {
-            IngestEvent::Observations(o) if epochs.len() < 300 => epochs.push(o),
+            IngestEvent::Observations(o) if epochs.len() < 300 => epochs.push(*o),
             IngestEvent::Ephemeris(e) => {
                 store.insert(e);
             }

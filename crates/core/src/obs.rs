@@ -112,13 +112,13 @@ pub struct UntimedEpoch {
     pub sats: ArrayVec<SatSeen, MAX_SV>,
 }
 
-/// What a source says happened, in stream order. Observations stay inline (no
-/// box): an epoch is 8.5 kB (48 satellites with their second signals), cheaper
-/// to move than to allocate.
-#[allow(clippy::large_enum_variant)]
+/// What a source says happened, in stream order. Observations are boxed: an
+/// epoch is 8.5 kB (48 satellites with their second signals), and inline it made
+/// every event that size, each of its moves (decoder, queue, iterator, session)
+/// a copy of it: one allocation per epoch costs less (cold-start replay 1.08x faster).
 #[derive(Debug, Clone, PartialEq)]
 pub enum IngestEvent {
-    Observations(EpochObs),
+    Observations(Box<EpochObs>),
     Ephemeris(GpsEphemeris),
     GalEphemeris(GalEphemeris),
     BdsEphemeris(BdsEphemeris),

@@ -154,10 +154,10 @@ mod tests {
     const WEEK: u32 = 2300;
 
     fn rawx(tow_s: f64) -> IngestEvent {
-        IngestEvent::Observations(EpochObs {
+        IngestEvent::Observations(Box::new(EpochObs {
             time: GpsTime::new(WEEK, tow_s),
             ..Default::default()
-        })
+        }))
     }
 
     fn pvt(tow_s: f64) -> IngestEvent {

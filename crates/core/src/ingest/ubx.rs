@@ -397,7 +397,7 @@ impl State<'_> {
         for m in r.measurements() {
             add_second(&m, &mut epoch);
         }
-        out.push(IngestEvent::Observations(epoch));
+        out.push(IngestEvent::Observations(Box::new(epoch)));
     }
 
     fn sfrbx(&mut self, s: &ublox::rxm_sfrbx::RxmSfrbxRef<'_>, out: &mut Vec<IngestEvent>) {

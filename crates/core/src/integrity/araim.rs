@@ -502,11 +502,12 @@ struct Solution {
     dx_m: Vector3<f64>,
 }
 
-/// What every subset solution shares: per-row information, weighted rows and S_0.
+/// What every subset solution shares: weighted rows and S_0.
 struct Geometry<'a> {
     rows: &'a [AraimRow],
-    /// w g g' and w g of each row, w = 1 / sigma_w^2 (the estimate's weights).
-    info: ArrayVec<UnkMatrix, MAX_ROWS>,
+    /// w g of each row, w = 1 / sigma_w^2 (the estimate's weights); its
+    /// information w g g' is formed where a sum needs it ([`Geometry::info`]: a
+    /// stored matrix per row was most of this struct, copied on every return).
     gw: ArrayVec<UnkVector, MAX_ROWS>,
     /// East, north and up rows of S_0: column i.
     s0: ArrayVec<Vector3<f64>, MAX_ROWS>,
@@ -517,16 +518,20 @@ struct Geometry<'a> {
 impl<'a> Geometry<'a> {
     fn new(rows: &'a [AraimRow]) -> Option<Self> {
         let gw: ArrayVec<UnkVector, MAX_ROWS> = rows.iter().map(|r| r.g_enu / (r.sigma_w_m * r.sigma_w_m)).collect();
-        let info: ArrayVec<UnkMatrix, MAX_ROWS> = rows.iter().zip(&gw).map(|(r, w)| w * r.g_enu.transpose()).collect();
-        let cov = covariance(info.iter().fold(isb_prior(), |sum, m| sum + m))?;
-        let s0 = gw.iter().map(|w| enu_gain(&cov, w)).collect();
-        Some(Geometry {
+        let mut g = Geometry {
             rows,
-            info,
             gw,
-            s0,
-            cov0: cov,
-        })
+            s0: ArrayVec::new(),
+            cov0: UnkMatrix::zeros(),
+        };
+        g.cov0 = covariance((0..rows.len()).fold(isb_prior(), |sum, i| sum + g.info(i)))?;
+        g.s0 = g.gw.iter().map(|w| enu_gain(&g.cov0, w)).collect();
+        Some(g)
+    }
+
+    /// Row i's information w g g'.
+    fn info(&self, i: usize) -> UnkMatrix {
+        self.gw[i] * self.rows[i].g_enu.transpose()
     }
 
     /// The covariance without the rows in `removed`: one row by the rank-one
@@ -545,12 +550,9 @@ impl<'a> Geometry<'a> {
             }
         }
         let kept = |i: usize| removed & (1 << i) == 0;
-        let n = self
-            .info
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| kept(*i))
-            .fold(isb_prior(), |sum, (_, m)| sum + m);
+        let n = (0..self.rows.len())
+            .filter(|i| kept(*i))
+            .fold(isb_prior(), |sum, i| sum + self.info(i));
         covariance(n)
     }
 

@@ -845,11 +845,15 @@ fn joseph<const N: usize>(
     r: f64,
 ) -> SMatrix<f64, N, N> {
     let ph = p * h;
-    let mut out = p - k * ph.transpose() - ph * k.transpose() + k * k.transpose() * (h.dot(&ph) + r);
-    // exact symmetry: the three terms are each other's transposes only to rounding
-    for i in 0..N {
-        for j in 0..i {
-            let v = 0.5 * (out[(i, j)] + out[(j, i)]);
+    let s = h.dot(&ph) + r;
+    // one pass over the lower triangle, mirrored: exactly symmetric, and no
+    // temporary matrices (the filter's hottest loop)
+    let term = |i: usize, j: usize| p[(i, j)] - k[i] * ph[j] - ph[i] * k[j] + k[i] * k[j] * s;
+    let mut out = SMatrix::<f64, N, N>::zeros();
+    for j in 0..N {
+        out[(j, j)] = term(j, j);
+        for i in j + 1..N {
+            let v = 0.5 * (term(i, j) + term(j, i));
             out[(i, j)] = v;
             out[(j, i)] = v;
         }
