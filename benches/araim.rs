@@ -85,9 +85,17 @@ fn araim(c: &mut Criterion) {
         b.iter(|| mhss(black_box(&rows), black_box(&cfg)).unwrap())
     });
     let mut g = c.benchmark_group("mhss_by_satellites");
-    for n in [4, 6, 8, 10, 12, 16, 24, 32].into_iter().filter(|n| *n < MAX_ROWS) {
+    for n in [4, 6, 8, 10, 12, 16, 24, 32, 40].into_iter().filter(|n| *n < MAX_ROWS) {
         let rows = with_clock(sky(n));
-        let out = mhss(&rows, &cfg).unwrap();
+        // 40 satellites (32 GPS + 8 Galileo): the pairs P_not_monitored needs are
+        // more than MAX_MODES, so the epoch has no levels: said, not timed
+        let out = match mhss(&rows, &cfg) {
+            Ok(out) => out,
+            Err(e) => {
+                println!("{n} satellites + clock: no protection levels ({e:?}), not timed");
+                continue;
+            }
+        };
         println!("{n} satellites + clock: {} fault modes", out.fault_modes);
         g.bench_with_input(BenchmarkId::from_parameter(n), &rows, |b, rows| {
             b.iter(|| mhss(black_box(rows), black_box(&cfg)).unwrap())
