@@ -8,6 +8,7 @@ use std::path::PathBuf;
 
 use coastnav_core::gnss::geodesy::{EnuFrame, Lla};
 use coastnav_core::gnss::sat_id::{Gnss, GnssSet};
+use coastnav_core::integrity::raim::Integrity;
 use coastnav_core::replay::{Replay, ReplayOptions};
 use nalgebra::Vector3;
 
@@ -18,6 +19,8 @@ struct Run {
     fixes: Vec<Vector3<f64>>,
     /// Satellites used per fix, by system: (GPS, Galileo, BeiDou).
     used: Vec<(usize, usize, usize)>,
+    /// The MHSS vertical protection level of each epoch that has one, m.
+    vpl_m: Vec<f64>,
 }
 
 fn replay(obs: &str, nav: &str, mask_deg: f64) -> Run {
@@ -29,10 +32,13 @@ fn replay_systems(obs: &str, nav: &str, mask_deg: f64, systems: GnssSet) -> Run 
     opts.solver.model.elevation_mask_deg = mask_deg;
     opts.solver.constellations = systems;
     let mut r = Replay::open(&data(obs), &[data(nav)], &opts).unwrap();
-    let (mut fixes, mut used) = (Vec::new(), Vec::new());
+    let (mut fixes, mut used, mut vpl_m) = (Vec::new(), Vec::new(), Vec::new());
     let mut epochs = 0;
     r.run(|s| {
         epochs += 1;
+        if let Integrity::Available(raim) = &s.outcome.integrity {
+            vpl_m.push(raim.vpl_m);
+        }
         if let Ok(f) = &s.outcome.fix {
             fixes.push(f.ecef_m);
             let count = |g: Gnss| f.rows.iter().filter(|r| r.sat.gnss() == g).count();
@@ -41,7 +47,12 @@ fn replay_systems(obs: &str, nav: &str, mask_deg: f64, systems: GnssSet) -> Run 
         Ok(())
     })
     .unwrap();
-    Run { epochs, fixes, used }
+    Run {
+        epochs,
+        fixes,
+        used,
+        vpl_m,
+    }
 }
 
 /// H95 and V95 (m) of points about a reference.
@@ -244,7 +255,9 @@ fn geodetic_output_of_zimm_fix() {
 /// (`solver.constellations = ["gps", "galileo", "beidou"]`): a third of the
 /// satellites more, the day's H95/V95 against the station no worse than RTKLIB's
 /// single point with the same systems (`pos1-navsys=41`: GPS 1 + Galileo 8 +
-/// BeiDou 32; tests/data/PROVENANCE.md), measured in the same run.
+/// BeiDou 32; tests/data/PROVENANCE.md), measured in the same run; MHSS levels
+/// on every epoch (three systems: the constellation pairs and constellation +
+/// row modes monitored), tighter than with GPS + Galileo.
 #[test]
 fn esbc_beidou_beside_gps_and_galileo_no_worse_than_rtklib() {
     let (obs, nav) = (
@@ -265,5 +278,11 @@ fn esbc_beidou_beside_gps_and_galileo_no_worse_than_rtklib() {
     );
     assert_eq!((three.fixes.len(), rtk.len()), (2880, 2880));
     assert!(c >= 1, "{c} BeiDou satellites");
+    let two = replay(obs, nav, 5.0);
+    let (vpl3, vpl2) = (quantile(&three.vpl_m, 0.5), quantile(&two.vpl_m, 0.5));
+    eprintln!("median VPL: {vpl3:.2} m with BeiDou, {vpl2:.2} m GPS + Galileo");
+    // measured: 44.97 m against 53.89 m
+    assert_eq!((three.vpl_m.len(), two.vpl_m.len()), (2880, 2880));
+    assert!(vpl3 < 0.9 * vpl2, "{vpl3} vs {vpl2}");
     assert!(h <= rh && v <= rv, "ours H95 {h} V95 {v}, RTKLIB {rh} {rv}");
 }

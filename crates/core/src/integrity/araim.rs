@@ -363,51 +363,129 @@ struct Mode {
 /// rows faulted: an upper bound).
 fn fault_modes(rows: &[AraimRow], cfg: &AraimConfig) -> (ArrayVec<Mode, MAX_MODES>, f64) {
     let (mut modes, mut left_out) = constellation_modes(rows, cfg);
-    let (satellite_modes, satellites_left_out) = satellite_modes(rows, cfg, MAX_MODES - modes.len());
+    // what single satellite faults would leave: P(two or more rows faulted)
+    let prior: ArrayVec<f64, MAX_ROWS> = rows.iter().map(|r| row_prior(r, cfg)).collect();
+    let after_singles = FaultCount::new(&prior).more_than(1);
+    let room = MAX_MODES - modes.len() - rows.len().min(MAX_MODES - modes.len());
+    left_out = with_constellation_and_row(rows, cfg, &mut modes, left_out, cfg.p_thres - after_singles, room);
+    let budget = cfg.p_thres - left_out;
+    let (satellite_modes, satellites_left_out) = satellite_modes(rows, cfg, MAX_MODES - modes.len(), budget);
     modes.extend(satellite_modes);
     left_out += satellites_left_out;
     (modes, left_out)
 }
 
-/// A constellation-wide fault per system in view (ADD: the subset without that
-/// system), its prior the system's P_const. One system alone: its fault leaves the
-/// clock row at most, which cannot fix a position, so the ADD's unmonitorable-mode
-/// rule leaves it out. Left out too: a constellation fault together with any
-/// other fault (bounded by P_const x P(at least one other row faulted)), and two
-/// constellations at once (P_const,i x P_const,j).
-fn constellation_modes(rows: &[AraimRow], cfg: &AraimConfig) -> (ArrayVec<Mode, MAX_MODES>, f64) {
-    let p_const = |g: Gnss| match g {
+/// Rows of `rows` in `gnss`, as a mask.
+fn system_mask(rows: &[AraimRow], gnss: Gnss) -> u64 {
+    rows.iter()
+        .enumerate()
+        .filter(|(_, r)| matches!(r.kind, RowKind::Satellite(s) if s.gnss() == gnss))
+        .fold(0u64, |m, (i, _)| m | (1 << i))
+}
+
+/// The prior of `gnss`'s constellation-wide fault.
+fn p_const_of(gnss: Gnss, cfg: &AraimConfig) -> f64 {
+    match gnss {
         Gnss::Galileo => cfg.p_const_galileo,
         Gnss::Beidou => cfg.p_const_beidou,
         _ => cfg.p_const,
-    };
-    let mask = |g: Gnss| {
-        rows.iter()
-            .enumerate()
-            .filter(|(_, r)| matches!(r.kind, RowKind::Satellite(s) if s.gnss() == g))
-            .fold(0u64, |m, (i, _)| m | (1 << i))
-    };
+    }
+}
+
+/// A constellation fault together with one row of another system, as monitored
+/// modes (the subset without both), added while the constellation terms left out
+/// exceed `budget` and there is `room`, the likeliest first (the larger P_const,
+/// then the larger row prior): with three systems and 28 satellites these terms
+/// (P_const x P(another row faulted)) are most of what single faults leave out.
+/// Returns the constellation terms still left out.
+fn with_constellation_and_row(
+    rows: &[AraimRow],
+    cfg: &AraimConfig,
+    modes: &mut ArrayVec<Mode, MAX_MODES>,
+    mut left_out: f64,
+    budget: f64,
+    room: usize,
+) -> f64 {
     let systems: ArrayVec<(Gnss, u64), { Gnss::ALL.len() }> = Gnss::ALL
         .into_iter()
-        .map(|g| (g, mask(g)))
+        .map(|g| (g, system_mask(rows, g)))
+        .filter(|(_, m)| *m != 0)
+        .collect();
+    if systems.len() < 2 {
+        return left_out;
+    }
+    let mut by_prior: ArrayVec<(Gnss, u64), { Gnss::ALL.len() }> = systems;
+    by_prior.sort_by(|a, b| p_const_of(b.0, cfg).total_cmp(&p_const_of(a.0, cfg)));
+    let mut added = 0;
+    for (g, mask) in by_prior {
+        let outside: ArrayVec<usize, MAX_ROWS> = (0..rows.len()).filter(|i| mask & (1 << i) == 0).collect();
+        let mut not_taken: ArrayVec<f64, MAX_ROWS> = outside.iter().map(|&i| row_prior(&rows[i], cfg)).collect();
+        for (k, &i) in outside.iter().enumerate() {
+            if left_out <= budget || added >= room {
+                return left_out;
+            }
+            let before = at_least_one(&not_taken);
+            not_taken[k] = 0.0;
+            left_out -= p_const_of(g, cfg) * (before - at_least_one(&not_taken));
+            modes.push(Mode {
+                removed: mask | (1 << i),
+                p: p_const_of(g, cfg) * row_prior(&rows[i], cfg),
+            });
+            added += 1;
+        }
+    }
+    left_out
+}
+
+/// P(at least one of independent events of these priors).
+fn at_least_one(priors: &[f64]) -> f64 {
+    1.0 - priors.iter().map(|p| 1.0 - p).product::<f64>()
+}
+
+/// A constellation-wide fault per system in view (ADD: the subset without that
+/// system), its prior the system's P_const. One system alone: its fault leaves the
+/// clock row at most, which cannot fix a position, so the ADD's unmonitorable-mode
+/// rule leaves it out. Two constellations at once (P_const,i x P_const,j) are a
+/// mode too when a third system is left to fix with, else left out. Left out
+/// too: a constellation fault together with a row of another system (P_const x
+/// P(at least one row outside it faulted); the rows of the faulted system are
+/// out of its subset already), which [`with_constellation_and_row`] takes in.
+fn constellation_modes(rows: &[AraimRow], cfg: &AraimConfig) -> (ArrayVec<Mode, MAX_MODES>, f64) {
+    let systems: ArrayVec<(Gnss, u64), { Gnss::ALL.len() }> = Gnss::ALL
+        .into_iter()
+        .map(|g| (g, system_mask(rows, g)))
         .filter(|(_, m)| *m != 0)
         .collect();
     let mut modes = ArrayVec::new();
     match systems.as_slice() {
         [] => return (modes, cfg.p_const),
-        [(g, _)] => return (modes, p_const(*g)),
+        [(g, _)] => return (modes, p_const_of(*g, cfg)),
         _ => {}
     }
-    let any_other = 1.0 - rows.iter().map(|r| 1.0 - row_prior(r, cfg)).product::<f64>();
     let mut left_out = 0.0;
     for (i, &(g, removed)) in systems.iter().enumerate() {
-        modes.push(Mode { removed, p: p_const(g) });
-        left_out += p_const(g) * any_other;
-        // two constellations at once
-        left_out += systems[i + 1..]
+        modes.push(Mode {
+            removed,
+            p: p_const_of(g, cfg),
+        });
+        let outside: ArrayVec<f64, MAX_ROWS> = rows
             .iter()
-            .map(|(h, _)| p_const(g) * p_const(*h))
-            .sum::<f64>();
+            .enumerate()
+            .filter(|(k, _)| removed & (1 << k) == 0)
+            .map(|(_, r)| row_prior(r, cfg))
+            .collect();
+        left_out += p_const_of(g, cfg) * at_least_one(&outside);
+        for &(h, other) in &systems[i + 1..] {
+            let p = p_const_of(g, cfg) * p_const_of(h, cfg);
+            if systems.len() > 2 {
+                modes.push(Mode {
+                    removed: removed | other,
+                    p,
+                });
+            } else {
+                left_out += p;
+            }
+        }
     }
     (modes, left_out)
 }
@@ -420,8 +498,9 @@ fn row_prior(r: &AraimRow, cfg: &AraimConfig) -> f64 {
     }
 }
 
-/// The independent faults of single rows, pairs, ..., at most `room` modes.
-fn satellite_modes(rows: &[AraimRow], cfg: &AraimConfig, room: usize) -> (ArrayVec<Mode, MAX_MODES>, f64) {
+/// The independent faults of single rows, pairs, ..., at most `room` modes, added
+/// while what they leave out exceeds `budget`.
+fn satellite_modes(rows: &[AraimRow], cfg: &AraimConfig, room: usize, budget: f64) -> (ArrayVec<Mode, MAX_MODES>, f64) {
     let prior: ArrayVec<f64, MAX_ROWS> = rows.iter().map(|r| row_prior(r, cfg)).collect();
     let n = prior.len();
     let count = FaultCount::new(&prior);
@@ -430,7 +509,7 @@ fn satellite_modes(rows: &[AraimRow], cfg: &AraimConfig, room: usize) -> (ArrayV
     'orders: for order in 1..=n.saturating_sub(unknowns(rows)) {
         let mut order_left = count.sum_of_products[order];
         for removed in combinations(n, order) {
-            if left_out <= cfg.p_thres || modes.len() >= room {
+            if left_out <= budget || modes.len() >= room {
                 break 'orders;
             }
             let p: f64 = (0..n).filter(|i| removed & (1 << i) != 0).map(|i| prior[i]).product();
@@ -835,6 +914,53 @@ mod tests {
         v
     }
 
+    /// Three systems, 10 GPS + 8 Galileo + 10 BeiDou (ESBC's sky with BeiDou): single
+    /// faults alone would leave out ~1.1e-7 (P_const x P(another row faulted) for two
+    /// 1e-4 constellations, the pair of them, two satellites), above P_THRES; the
+    /// constellation pairs and some constellation + row modes take it below, and the
+    /// levels exist (before: `NotMonitored` on 69% of ESBC's epochs).
+    #[test]
+    fn three_systems_monitor_constellation_pairs_and_constellation_plus_row() {
+        let cfg = AraimConfig::default();
+        let systems = [(Gnss::Gps, 10), (Gnss::Galileo, 8), (Gnss::Beidou, 10)];
+        let mut rows = Vec::new();
+        for (g, n) in systems {
+            for _ in 0..n {
+                let i = rows.len();
+                let (az, el) = ((i as f64 * 137.508) % 360.0, 10.0 + 75.0 * (i as f64 + 0.5) / 28.0);
+                let mut r = satellite(i, (az, el));
+                r.g_enu = design_of(&-r.g_enu.xyz(), g);
+                r.kind = RowKind::Satellite(SatId::new(g, i as u8 % 30 + 1).unwrap());
+                rows.push(r);
+            }
+        }
+        rows.push(clock_row(1.0));
+        let (modes, left_out) = fault_modes(&rows, &cfg);
+        assert!(left_out <= cfg.p_thres, "{left_out}");
+        let gps = system_mask(&rows, Gnss::Gps);
+        let (gal, bds) = (system_mask(&rows, Gnss::Galileo), system_mask(&rows, Gnss::Beidou));
+        assert!(modes.iter().any(|m| m.removed == gal | bds));
+        assert!(modes
+            .iter()
+            .any(|m| m.removed == gps | gal && m.p == cfg.p_const * cfg.p_const_galileo));
+        let with_row = modes
+            .iter()
+            .filter(|m| {
+                [gal, bds]
+                    .iter()
+                    .any(|c| m.removed & c == *c && (m.removed & !c).count_ones() == 1)
+            })
+            .count();
+        assert!(
+            with_row > 0 && modes.len() <= MAX_MODES,
+            "{with_row} of {}",
+            modes.len()
+        );
+        let out = mhss(&rows, &cfg).unwrap();
+        assert!(out.vpl_m.is_finite() && out.hpl_m.is_finite());
+        assert_eq!(out.fault_modes, modes.len());
+    }
+
     /// Two systems: each one's constellation-wide fault is a monitored mode (the
     /// subset without it), a constellation fault with another fault is left out, and
     /// a subset that cannot fix a position without the faulted system leaves no
@@ -848,10 +974,11 @@ mod tests {
         assert_eq!(modes[0].removed, gps_mask);
         assert_eq!((modes[1].removed, modes[1].p), (0b11_1100_0000, cfg.p_const_galileo));
         assert_eq!(modes.iter().filter(|m| m.removed.count_ones() == 1).count(), 10);
-        let any_other = 1.0 - (1.0 - cfg.p_sat).powi(10);
+        // a constellation fault with a row outside it: 4 Galileo rows for GPS's, 6 GPS for Galileo's
+        let outside = |n: i32| 1.0 - (1.0 - cfg.p_sat).powi(n);
         let pairs_left: f64 = at_least(&[cfg.p_sat; 10], 2);
         let both = cfg.p_const * cfg.p_const_galileo;
-        let expected = (cfg.p_const + cfg.p_const_galileo) * any_other + pairs_left + both;
+        let expected = cfg.p_const * outside(4) + cfg.p_const_galileo * outside(6) + pairs_left + both;
         assert!(
             (left_out - expected).abs() < 1e-12 * expected,
             "{left_out} vs {expected}"
