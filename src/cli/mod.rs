@@ -18,7 +18,7 @@ use clap::{Parser, Subcommand};
 #[command(
     name = "coastnav",
     version,
-    about = "GPS L1 C/A navigation with a clock-aided filter and RAIM"
+    about = "GNSS navigation (GPS, Galileo, BeiDou) with a clock-aided filter and RAIM"
 )]
 struct Cli {
     /// More log output (-v info, -vv debug, -vvv trace); RUST_LOG overrides.
