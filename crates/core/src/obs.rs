@@ -126,6 +126,7 @@ pub enum IngestEvent {
     Utc(UtcParams),
     ReceiverFix(ReceiverFix),
     ReceiverClock(ReceiverClock),
-    /// An epoch the engine cannot use (no time); reported only, never solved.
-    Untimed(UntimedEpoch),
+    /// An epoch the engine cannot use (no time); reported only, never solved
+    /// (boxed as the observations are: 0.8 kB).
+    Untimed(Box<UntimedEpoch>),
 }

@@ -116,7 +116,7 @@ fn step(
     for ev in events.drain(..) {
         if let IngestEvent::Untimed(e) = ev {
             // nothing to solve; gpsd clients still get its TPV and SKY
-            publisher.publish_untimed(e);
+            publisher.publish_untimed(*e);
             continue;
         }
         session.push_into(ev, solutions);

@@ -351,7 +351,7 @@ impl State<'_> {
         let tow = r.rcv_tow();
         if r.week() == 0 || !tow.is_finite() || !(0.0..604_800.0).contains(&tow) {
             self.counts.rawx_no_time += 1;
-            out.push(IngestEvent::Untimed(untimed(r)));
+            out.push(IngestEvent::Untimed(Box::new(untimed(r))));
             return;
         }
         let week = r.week() as u32;
