@@ -4,15 +4,13 @@
 
 mod common;
 
-use std::path::PathBuf;
-
 use coastnav_core::gnss::geodesy::{EnuFrame, Lla};
 use coastnav_core::gnss::sat_id::{Gnss, GnssSet};
 use coastnav_core::integrity::raim::Integrity;
 use coastnav_core::replay::{Replay, ReplayOptions};
 use nalgebra::Vector3;
 
-use common::{data, hv_errors, quantile};
+use common::{data, hv_errors, quantile, rtklib_pos};
 
 struct Run {
     epochs: usize,
@@ -63,25 +61,6 @@ fn h95_v95(points: &[Vector3<f64>], reference: Vector3<f64>) -> (f64, f64) {
 
 fn mean(points: &[Vector3<f64>]) -> Vector3<f64> {
     points.iter().sum::<Vector3<f64>>() / points.len() as f64
-}
-
-/// RTKLIB's epoch-by-epoch ECEF output (`out-solformat=xyz`) in `rtklib/anchor_pos/`.
-fn rtklib_pos(name: &str) -> Vec<Vector3<f64>> {
-    let path: PathBuf = data(&format!("rtklib/anchor_pos/{name}"));
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .filter(|l| !l.starts_with('%') && !l.trim().is_empty())
-        .map(|l| {
-            let v: Vec<f64> = l
-                .split_whitespace()
-                .skip(2)
-                .take(3)
-                .map(|x| x.parse().unwrap())
-                .collect();
-            Vector3::new(v[0], v[1], v[2])
-        })
-        .collect()
 }
 
 /// The median over the fixes of one system's count of satellites used.

@@ -16,7 +16,7 @@ use coastnav_core::replay::ReplayOptions;
 use coastnav_core::schema;
 use nalgebra::Vector3;
 
-use common::{data, hv_errors, quantile, real_stations, replay_all};
+use common::{data, hv_errors, quantile, real_stations, replay_all, rtklib_pos};
 
 /// One day's fixes and how often each signal (pair) was used.
 struct Day {
@@ -49,24 +49,6 @@ fn day(obs: &str, nav: &str, systems: &[Gnss], frequencies: Frequencies) -> Day 
 fn h95_v95(points: &[Vector3<f64>], reference: Vector3<f64>) -> (f64, f64) {
     let (h, v) = hv_errors(points, reference);
     (quantile(&h, 0.95), quantile(&v, 0.95))
-}
-
-/// RTKLIB's epoch-by-epoch ECEF output (`out-solformat=xyz`) in `rtklib/anchor_pos/`.
-fn rtklib_pos(name: &str) -> Vec<Vector3<f64>> {
-    std::fs::read_to_string(data(&format!("rtklib/anchor_pos/{name}")))
-        .unwrap()
-        .lines()
-        .filter(|l| !l.starts_with('%') && !l.trim().is_empty())
-        .map(|l| {
-            let v: Vec<f64> = l
-                .split_whitespace()
-                .skip(2)
-                .take(3)
-                .map(|x| x.parse().unwrap())
-                .collect();
-            Vector3::new(v[0], v[1], v[2])
-        })
-        .collect()
 }
 
 /// RTKLIB's mean satellite count (the `ns` column) of a `.pos` file in `rtklib/anchor_pos/`.

@@ -207,3 +207,21 @@ pub fn real_stations() -> [(&'static str, &'static str, &'static str, Vector3<f6
         ),
     ]
 }
+
+/// RTKLIB's epoch-by-epoch ECEF output (`out-solformat=xyz`) in `rtklib/anchor_pos/`.
+pub fn rtklib_pos(name: &str) -> Vec<Vector3<f64>> {
+    std::fs::read_to_string(data(&format!("rtklib/anchor_pos/{name}")))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('%') && !l.trim().is_empty())
+        .map(|l| {
+            let v: Vec<f64> = l
+                .split_whitespace()
+                .skip(2)
+                .take(3)
+                .map(|x| x.parse().unwrap())
+                .collect();
+            Vector3::new(v[0], v[1], v[2])
+        })
+        .collect()
+}
