@@ -28,18 +28,22 @@ fn araim_like() -> Config {
 }
 
 fn study(oscillator: &str) -> Study {
-    let cfg = araim_like();
-    let start = GpsTime::from_calendar(2024, 3, 20, 0, 0, 0.0).unwrap();
+    study_of(&araim_like(), 6.0, Some(oscillator), Frequencies::Single)
+}
+
+/// A study from 2024-03-20 00:00 over `hours` at 600 s on a 30-deg grid, 1 Hz,
+/// the ADD's baseline ISM, with the `oscillator` preset's clock (None: snapshot).
+fn study_of(cfg: &Config, hours: f64, oscillator: Option<&str>, frequencies: Frequencies) -> Study {
     Study {
-        start,
-        hours: 6.0,
+        start: GpsTime::from_calendar(2024, 3, 20, 0, 0, 0.0).unwrap(),
+        hours,
         step_s: 600.0,
         grid_deg: 30.0,
         rate_hz: 1.0,
         error_correlation_s: cfg.filter.error_correlation_s,
         solver: cfg.solver,
-        clock: Some(ClockModel::from_oscillator(&Oscillator::preset(oscillator).unwrap())),
-        frequencies: Frequencies::Single,
+        clock: oscillator.map(|o| ClockModel::from_oscillator(&Oscillator::preset(o).unwrap())),
+        frequencies,
         ism: Ism::ADD_BASELINE,
     }
 }
@@ -191,19 +195,8 @@ fn dual_frequency_gps_galileo_beats_single_frequency_gps() {
     // the default (single-frequency, DO-229 ionosphere) model against the ADD's
     // dual-frequency model with both constellations, at the same place and times
     let cfg = Config::parse("[solver.raim]\nprofile = \"lpv-200\"\n").unwrap();
-    let start = GpsTime::from_calendar(2024, 3, 20, 0, 0, 0.0).unwrap();
-    let mut s = Study {
-        start,
-        hours: 1.0,
-        step_s: 600.0,
-        grid_deg: 30.0,
-        rate_hz: 1.0,
-        error_correlation_s: cfg.filter.error_correlation_s,
-        solver: cfg.solver,
-        clock: None,
-        frequencies: Frequencies::Single,
-        ism: Ism::ADD_BASELINE,
-    };
+    let mut s = study_of(&cfg, 1.0, None, Frequencies::Single);
+    let start = s.start;
     let gps = satellites(&[Constellation::Gps24], &start);
     let both = satellites(&[Constellation::Gps24, Constellation::Gal24], &start);
     // 45 N 7 E (the Alps), every 10 minutes over an hour
@@ -230,20 +223,8 @@ fn dual_frequency_gps_galileo_beats_single_frequency_gps() {
 fn galileo_alone_has_no_levels() {
     // P_const Galileo 1e-4 exceeds the integrity budget: with no second system to
     // monitor it the ADD gives no protection level (never a made-up one)
-    let cfg = Config::default();
-    let start = GpsTime::from_calendar(2024, 3, 20, 0, 0, 0.0).unwrap();
-    let s = Study {
-        start,
-        hours: 1.0,
-        step_s: 600.0,
-        grid_deg: 30.0,
-        rate_hz: 1.0,
-        error_correlation_s: cfg.filter.error_correlation_s,
-        solver: cfg.solver,
-        clock: None,
-        frequencies: Frequencies::Dual,
-        ism: Ism::ADD_BASELINE,
-    };
+    let s = study_of(&Config::default(), 1.0, None, Frequencies::Dual);
+    let start = s.start;
     let gal = satellites(&[Constellation::Gal24], &start);
     assert_eq!(snapshot_levels(&s, &gal, 45.0, 7.0, &start), None);
     let both = satellites(&[Constellation::Gps24, Constellation::Gal24], &start);
@@ -367,19 +348,7 @@ fn command_flies_gps_and_galileo_on_two_frequencies() {
 fn gps_and_galileo_on_two_frequencies_reach_lpv_200() {
     // the README's study on a coarse grid: 30 deg, 24 h at 600 s, CSAC
     let cfg = Config::parse("[solver.raim]\nprofile = \"lpv-200\"\n").unwrap();
-    let start = GpsTime::from_calendar(2024, 3, 20, 0, 0, 0.0).unwrap();
-    let study = Study {
-        start,
-        hours: 24.0,
-        step_s: 600.0,
-        grid_deg: 30.0,
-        rate_hz: 1.0,
-        error_correlation_s: cfg.filter.error_correlation_s,
-        solver: cfg.solver,
-        clock: Some(ClockModel::from_oscillator(&Oscillator::preset("csac").unwrap())),
-        frequencies: Frequencies::Dual,
-        ism: Ism::ADD_BASELINE,
-    };
+    let study = study_of(&cfg, 24.0, Some("csac"), Frequencies::Dual);
     let coverage = |points: &[coastnav::availability::Point], aided: bool| {
         area_mean(points, |p| {
             let t = if aided { p.aided } else { p.snapshot };
@@ -389,7 +358,7 @@ fn gps_and_galileo_on_two_frequencies_reach_lpv_200() {
     let gps = run(&study, &gps_only(&study));
     let both = run(
         &study,
-        &satellites(&[Constellation::Gps24, Constellation::Gal24], &start),
+        &satellites(&[Constellation::Gps24, Constellation::Gal24], &study.start),
     );
     let (gps_snap, gps_aided) = (coverage(&gps, false), coverage(&gps, true));
     let (both_snap, both_aided) = (coverage(&both, false), coverage(&both, true));

@@ -383,6 +383,15 @@ fn system_mask(rows: &[AraimRow], gnss: Gnss) -> u64 {
         .fold(0u64, |m, (i, _)| m | (1 << i))
 }
 
+/// The systems with rows in `rows`, each with its mask.
+fn systems_in(rows: &[AraimRow]) -> ArrayVec<(Gnss, u64), { Gnss::ALL.len() }> {
+    Gnss::ALL
+        .into_iter()
+        .map(|g| (g, system_mask(rows, g)))
+        .filter(|(_, m)| *m != 0)
+        .collect()
+}
+
 /// The prior of `gnss`'s constellation-wide fault.
 fn p_const_of(gnss: Gnss, cfg: &AraimConfig) -> f64 {
     match gnss {
@@ -406,15 +415,11 @@ fn with_constellation_and_row(
     budget: f64,
     room: usize,
 ) -> f64 {
-    let systems: ArrayVec<(Gnss, u64), { Gnss::ALL.len() }> = Gnss::ALL
-        .into_iter()
-        .map(|g| (g, system_mask(rows, g)))
-        .filter(|(_, m)| *m != 0)
-        .collect();
+    let systems = systems_in(rows);
     if systems.len() < 2 {
         return left_out;
     }
-    let mut by_prior: ArrayVec<(Gnss, u64), { Gnss::ALL.len() }> = systems;
+    let mut by_prior = systems;
     by_prior.sort_by(|a, b| p_const_of(b.0, cfg).total_cmp(&p_const_of(a.0, cfg)));
     let mut added = 0;
     for (g, mask) in by_prior {
@@ -451,11 +456,7 @@ fn at_least_one(priors: &[f64]) -> f64 {
 /// P(at least one row outside it faulted); the rows of the faulted system are
 /// out of its subset already), which [`with_constellation_and_row`] takes in.
 fn constellation_modes(rows: &[AraimRow], cfg: &AraimConfig) -> (ArrayVec<Mode, MAX_MODES>, f64) {
-    let systems: ArrayVec<(Gnss, u64), { Gnss::ALL.len() }> = Gnss::ALL
-        .into_iter()
-        .map(|g| (g, system_mask(rows, g)))
-        .filter(|(_, m)| *m != 0)
-        .collect();
+    let systems = systems_in(rows);
     let mut modes = ArrayVec::new();
     match systems.as_slice() {
         [] => return (modes, cfg.p_const),
