@@ -11,6 +11,8 @@ pub const L5_HZ: f64 = 1_176.45e6;
 pub const E5B_HZ: f64 = 1_207.14e6;
 /// BeiDou B1I, Hz (BDS-SIS-ICD-B1I-3.0, 3.1: 1561.098 MHz, 152.6 x 10.23 MHz).
 pub const B1I_HZ: f64 = 1_561.098e6;
+/// BeiDou B2I, Hz (BDS-SIS-ICD-B1I-3.0 and the B2I ICD 2.0: 1207.14 MHz, as Galileo E5b).
+pub const B2I_HZ: f64 = 1_207.14e6;
 /// BeiDou B3I, Hz (BDS-SIS-ICD-B3I-1.0, 3.1: 1268.52 MHz, 124 x 10.23 MHz).
 pub const B3I_HZ: f64 = 1_268.52e6;
 
@@ -34,6 +36,8 @@ pub enum Signal {
     GalE5b,
     /// BeiDou B1I (D1 from the MEO/IGSO satellites, D2 from the GEOs).
     BdsB1i,
+    /// BeiDou B2I (BeiDou-2 satellites only; the F9 tracks it beside B1I).
+    BdsB2i,
     /// BeiDou B3I (the same D1/D2 messages): the broadcast clock's own signal, so
     /// no group delay applies (BDS-SIS-ICD-B1I-3.0, 5.2.4.10).
     BdsB3i,
@@ -69,6 +73,7 @@ impl Signal {
             Signal::GpsL5 | Signal::GalE5a => L5_HZ,
             Signal::GalE5b => E5B_HZ,
             Signal::BdsB1i => B1I_HZ,
+            Signal::BdsB2i => B2I_HZ,
             Signal::BdsB3i => B3I_HZ,
         }
     }
@@ -98,6 +103,7 @@ impl Signal {
             Signal::GalE5a => "E5a",
             Signal::GalE5b => "E5b",
             Signal::BdsB1i => "B1I",
+            Signal::BdsB2i => "B2I",
             Signal::BdsB3i => "B3I",
         }
     }
@@ -111,6 +117,8 @@ impl Signal {
             (Signal::GpsL1p, Signal::GpsL2p) => "L1P+L2P",
             (Signal::GalE1, Signal::GalE5a) => "E1+E5a",
             (Signal::GalE1, Signal::GalE5b) => "E1+E5b",
+            (Signal::BdsB1i, Signal::BdsB3i) => "B1I+B3I",
+            (Signal::BdsB1i, Signal::BdsB2i) => "B1I+B2I",
             // no other pair is formed (Pair::new refuses them)
             _ => "?",
         }
@@ -119,7 +127,7 @@ impl Signal {
     pub fn gnss(self) -> Gnss {
         match self {
             Signal::GalE1 | Signal::GalE5a | Signal::GalE5b => Gnss::Galileo,
-            Signal::BdsB1i | Signal::BdsB3i => Gnss::Beidou,
+            Signal::BdsB1i | Signal::BdsB2i | Signal::BdsB3i => Gnss::Beidou,
             _ => Gnss::Gps,
         }
     }
@@ -138,6 +146,7 @@ impl Signal {
             (Gnss::Galileo, 3 | 4) => Signal::GalE5a,
             (Gnss::Galileo, 5 | 6) => Signal::GalE5b,
             (Gnss::Beidou, 0 | 1) => Signal::BdsB1i,
+            (Gnss::Beidou, 2 | 3) => Signal::BdsB2i,
             (Gnss::Beidou, 4 | 10) => Signal::BdsB3i,
             _ => return None,
         })
@@ -148,17 +157,21 @@ impl Signal {
     /// 20.3.3.3.3.2: af0 is for the L1/L2 P(Y) iono-free pair), then L2C, then L5
     /// (their inter-signal corrections are CNAV's, not decoded: without them the
     /// difference to P(Y) is left in, as RTKLIB does without a DCB file). Galileo:
-    /// E5b first, the I/NAV clock's pair (OS SIS ICD 5.1.5), then E5a.
+    /// E5b first, the I/NAV clock's pair (OS SIS ICD 5.1.5), then E5a. BeiDou: B3I
+    /// first, the D1/D2 clock's own signal and on every satellite, then B2I (the
+    /// BeiDou-2 satellites: the F9's second signal).
     pub fn second_preference(gnss: Gnss) -> &'static [Signal] {
         match gnss {
             Gnss::Gps => &[Signal::GpsL2p, Signal::GpsL2c, Signal::GpsL5],
             Gnss::Galileo => &[Signal::GalE5b, Signal::GalE5a],
+            Gnss::Beidou => &[Signal::BdsB3i, Signal::BdsB2i],
             _ => &[],
         }
     }
 }
 
-/// Two signals of one satellite, the first its L1/E1 one.
+/// Two signals of one satellite, the first on its system's first frequency (L1,
+/// E1, B1I).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Pair {
     pub first: Signal,
@@ -166,10 +179,15 @@ pub struct Pair {
 }
 
 impl Pair {
-    /// The pair of an L1/E1 signal with another of its system on another frequency.
+    /// The pair of a signal on its system's first frequency (L1, E1, B1I) with
+    /// another of its system on another frequency.
     pub fn new(first: Signal, second: Signal) -> Option<Pair> {
         let pair = Pair { first, second };
-        (first.freq_hz() == L1_HZ && second.freq_hz() != L1_HZ && first.gnss() == second.gnss() && pair.as_str() != "?")
+        let first_freq_hz = Signal::primary(first.gnss()).freq_hz();
+        (first.freq_hz() == first_freq_hz
+            && second.freq_hz() != first_freq_hz
+            && first.gnss() == second.gnss()
+            && pair.as_str() != "?")
             .then_some(pair)
     }
 
@@ -182,7 +200,8 @@ impl Pair {
 
     /// The combination's 1-sigma for equal, independent errors on both signals:
     /// sqrt(a1^2 + a2^2) = sqrt(f1^4 + f2^4) / (f1^2 - f2^2) (ARAIM ADD v3.1, the
-    /// dual-frequency airborne model): 2.98 for L1/L2, 2.59 for L1/L5 and E1/E5a, 2.81 for E1/E5b.
+    /// dual-frequency airborne model): 2.98 for L1/L2, 2.59 for L1/L5 and E1/E5a, 2.81 for E1/E5b;
+    /// 3.53 for B1I/B3I, 2.90 for B1I/B2I.
     pub fn noise_factor(&self) -> f64 {
         let (a1, a2) = self.coefficients();
         a1.hypot(a2)
@@ -210,6 +229,7 @@ mod tests {
             (Signal::GpsL5, 115.0),
             (Signal::GalE5a, 115.0),
             (Signal::GalE5b, 118.0),
+            (Signal::BdsB2i, 118.0),
             (Signal::BdsB3i, 124.0),
         ] {
             assert_eq!(s.freq_hz(), k * 10.23e6, "{s:?}");
@@ -226,7 +246,8 @@ mod tests {
         assert_eq!(Signal::from_ubx(Gnss::Galileo, 8), None); // E6
         assert_eq!(Signal::from_ubx(Gnss::Beidou, 0), Some(Signal::BdsB1i));
         assert_eq!(Signal::from_ubx(Gnss::Beidou, 1), Some(Signal::BdsB1i));
-        assert_eq!(Signal::from_ubx(Gnss::Beidou, 2), None); // B2I
+        assert_eq!(Signal::from_ubx(Gnss::Beidou, 2), Some(Signal::BdsB2i));
+        assert_eq!(Signal::BdsB2i.first_rank(), None);
         assert_eq!(Signal::from_ubx(Gnss::Beidou, 4), Some(Signal::BdsB3i));
         assert_eq!(Signal::from_ubx(Gnss::Beidou, 5), None); // B1C
         assert_eq!(Signal::BdsB3i.first_rank(), Some(1));

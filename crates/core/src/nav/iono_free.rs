@@ -5,7 +5,7 @@
 
 use arrayvec::ArrayVec;
 
-use crate::gnss::constants::{C_MPS, L1_HZ};
+use crate::gnss::constants::C_MPS;
 use crate::gnss::ephemeris::{EphemerisIssue, NavStore};
 use crate::gnss::galileo::GalNavSource;
 use crate::gnss::sat_id::Gnss;
@@ -33,7 +33,11 @@ pub enum Frequencies {
 /// inter-signal corrections) is not corrected: no DCB file, as RTKLIB does
 /// without one. Galileo (the I/NAV set, clock of E1/E5b): the E1 clock is that
 /// less BGD(E1,E5b); E1/E5a's is the E1 clock plus BGD(E1,E5a) (OS SIS ICD 5.1.5),
-/// both BGDs being in I/NAV word 5.
+/// both BGDs being in I/NAV word 5. BeiDou: the D1/D2 clock is B3I's, each other
+/// signal's is it less its group delay (B1I TGD1, B2I TGD2: BDS-SIS-ICD-B1I-3.0
+/// 5.2.4.10), so the pair's is `clock - a1 TGD1 - a2 TGD2` (TGD of B3I: zero) and
+/// the B1I clock, `clock - TGD1`, needs `a2 (TGD1 - TGD2)` added, a2 = 1 - a1
+/// (RTKLIB's pntpos.c forms B1I/B2I alike).
 fn clock_offset_s(pair: &Pair, prn: u8, t_rx: &GpsTime, nav: &NavStore) -> Result<f64, Unused> {
     Ok(match pair.second.gnss() {
         Gnss::Galileo => {
@@ -45,6 +49,14 @@ fn clock_offset_s(pair: &Pair, prn: u8, t_rx: &GpsTime, nav: &NavStore) -> Resul
                 Signal::GalE5a => e.bgd_e1e5a_s,
                 _ => e.bgd_e1e5b_s,
             }
+        }
+        Gnss::Beidou => {
+            let e = nav.beidou.select(prn, t_rx).map_err(Unused::Ephemeris)?;
+            let tgd_second_s = match pair.second {
+                Signal::BdsB2i => e.tgd2_s,
+                _ => 0.0,
+            };
+            pair.coefficients().1 * (e.tgd1_s - tgd_second_s)
         }
         _ => nav.select(prn, t_rx).map_err(Unused::Ephemeris)?.tgd_s,
     })
@@ -62,8 +74,9 @@ pub struct Combined {
 
 /// The iono-free combination of a satellite that has both signals: its observation
 /// with the combined code (L1 P(Y) with L2 P(Y) where both are tracked, else
-/// L1 C/A or E1 with the second), the combined carrier (in L1/E1 cycles, so that the
-/// smoother carries it as it carries L1's: no ionospheric divergence) when both
+/// L1 C/A, E1 or B1I with the second), the combined carrier (in cycles of the first
+/// signal, so that the smoother carries it as it carries that one's: no ionospheric
+/// divergence) when both
 /// carriers are tracked, the lock time the shorter one's; the Doppler stays L1's.
 pub fn combine(s: &SatObs) -> Option<(SatObs, Combined)> {
     let second = s.second?;
@@ -77,10 +90,9 @@ pub fn combine(s: &SatObs) -> Option<(SatObs, Combined)> {
     }
     let (a1, a2) = pair.coefficients();
     let wavelength_m = |sig: Signal| C_MPS / sig.freq_hz();
-    let carrier_cycles = s
-        .carrier_cycles
-        .zip(second.carrier_cycles)
-        .map(|(c1, c2)| pair.combine(c1 * wavelength_m(pair.first), c2 * wavelength_m(pair.second)) / (C_MPS / L1_HZ));
+    let carrier_cycles = s.carrier_cycles.zip(second.carrier_cycles).map(|(c1, c2)| {
+        pair.combine(c1 * wavelength_m(pair.first), c2 * wavelength_m(pair.second)) / wavelength_m(s.signal)
+    });
     let lock_time_s = match (s.lock_time_s, second.lock_time_s) {
         (Some(l1), Some(l2)) => Some(l1.min(l2)),
         (l1, l2) => l1.or(l2),
@@ -164,7 +176,9 @@ pub fn prepare_combined(obs: &SatObs, c: &Combined, t_rx: &GpsTime, nav: &NavSto
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gnss::constants::L1_HZ;
     use crate::gnss::sat_id::SatId;
+    use crate::gnss::signal::B1I_HZ;
 
     fn pair(second: Signal) -> Pair {
         Pair::new(Signal::primary(second.gnss()), second).unwrap()
@@ -324,6 +338,58 @@ mod tests {
                 assert!((dual.state.clock_s - single.state.clock_s - 2.0e-9).abs() < 1e-12);
             }
         }
+    }
+
+    /// BeiDou's pairs: the D1/D2 clock is B3I's, so B1I + B3I's clock is the B1I
+    /// one plus a2 TGD1, B1I + B2I's plus a2 (TGD1 - TGD2) (C05: TGD1 0.1 ns, TGD2
+    /// -9.3 ns); the combined carrier stays in B1I cycles, the smoother's unit.
+    #[test]
+    fn beidou_pairs_take_the_b3i_clock_less_their_group_delays() {
+        let e = crate::gnss::beidou::tests::c05();
+        let mut nav = NavStore::new();
+        assert!(nav.beidou.insert(e));
+        let t = GpsTime::new(2111, 346_000.0);
+        let (range, i1) = (3.8e7, 5.0);
+        let s = |second: Signal| {
+            let i2 = i1 * (B1I_HZ / second.freq_hz()).powi(2);
+            SatObs {
+                sat: SatId::new(Gnss::Beidou, 5).unwrap(),
+                signal: Signal::BdsB1i,
+                pseudorange_m: range + i1,
+                carrier_cycles: Some((range - i1) / Signal::BdsB1i.wavelength_m()),
+                doppler_hz: None,
+                cno_dbhz: 40.0,
+                pr_sigma_m: None,
+                lock_time_s: None,
+                second: Some(SecondObs {
+                    signal: second,
+                    pseudorange_m: range + i2,
+                    carrier_cycles: Some((range - i2) / second.wavelength_m()),
+                    cno_dbhz: 38.0,
+                    pr_sigma_m: None,
+                    lock_time_s: None,
+                    l1p_code_m: None,
+                }),
+            }
+        };
+        let single = prepare(&s(Signal::BdsB3i), &t, &nav).unwrap();
+        for (second, tgd_second_s, name) in [(Signal::BdsB3i, 0.0, "B1I+B3I"), (Signal::BdsB2i, e.tgd2_s, "B1I+B2I")] {
+            let (obs, c) = combine(&s(second)).unwrap();
+            assert!((obs.pseudorange_m - range).abs() < 1e-6, "{name}");
+            assert!((obs.carrier_cycles.unwrap() * Signal::BdsB1i.wavelength_m() - range).abs() < 1e-6);
+            let dual = prepare_combined(&obs, &c, &t, &nav).unwrap();
+            assert_eq!(dual.iono_free.map(|p| p.as_str()), Some(name));
+            let a2 = c.pair.coefficients().1;
+            let want_s = a2 * (e.tgd1_s - tgd_second_s);
+            assert!(
+                (dual.state.clock_s - single.state.clock_s - want_s).abs() < 1e-15,
+                "{name}"
+            );
+        }
+        // B3I + B1C (an X20) or B3I + B2I make no pair: the first must be B1I
+        assert_eq!(Pair::new(Signal::BdsB3i, Signal::BdsB2i), None);
+        assert!((Pair::new(Signal::BdsB1i, Signal::BdsB3i).unwrap().noise_factor() - 3.53).abs() < 0.01);
+        assert!((Pair::new(Signal::BdsB1i, Signal::BdsB2i).unwrap().noise_factor() - 2.90).abs() < 0.01);
     }
 
     /// An ionosphere growing by 2 cm/s (L1) for 400 s, seen by a 100-s Hatch filter:

@@ -250,7 +250,7 @@ pub fn bds_store() -> BdsStore {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     #[test]

@@ -131,6 +131,9 @@ const SECOND_CODES_GAL: [(&str, Signal); 6] = [
     ("5X", Signal::GalE5a),
     ("5I", Signal::GalE5a),
 ];
+/// BeiDou: B3I, then B2I (RINEX 3.05 table 5: `6I`, `7I`, the open-service I
+/// components the D1/D2 messages and their group delays are for).
+const SECOND_CODES_BDS: [(&str, Signal); 2] = [("6I", Signal::BdsB3i), ("7I", Signal::BdsB2i)];
 const SECOND_CODES_V2: [(&str, Signal); 3] = [("P2", Signal::GpsL2p), ("C2", Signal::GpsL2c), ("C5", Signal::GpsL5)];
 const MAX_SECOND_CODES: usize = SECOND_CODES_GPS.len();
 
@@ -139,8 +142,7 @@ fn second_codes(gnss: Gnss, major: u32) -> &'static [(&'static str, Signal)] {
     match (major, gnss) {
         (2, _) => &SECOND_CODES_V2,
         (_, Gnss::Galileo) => &SECOND_CODES_GAL,
-        // B1I's pairs are not formed (B1I/B3I: not yet)
-        (_, Gnss::Beidou) => &[],
+        (_, Gnss::Beidou) => &SECOND_CODES_BDS,
         _ => &SECOND_CODES_GPS,
     }
 }
