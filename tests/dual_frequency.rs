@@ -67,11 +67,11 @@ fn station(name: &str) -> (&'static str, &'static str, Vector3<f64>) {
     (obs, nav, reference)
 }
 
-/// ESBC (Septentrio, 30 s, 2020-06-25): GPS C1W + C2W, Galileo C1C + C7Q. The
-/// iono-free fix against RTKLIB EX 2.5.1's `rnx2rtkp` with
-/// `pos1-ionoopt=dual-freq` on the same systems: V95 better, H95 within 10%;
-/// with GPS and Galileo its V95 beats GPS-only L1 (measured: 1.63 m against
-/// 2.72 m; RTKLIB dual 2.18 m).
+/// ESBC (Septentrio, 30 s, 2020-06-25): GPS C1W + C2W, Galileo C1C + C7Q, BeiDou
+/// C2I + C6I, else C2I + C7I. The iono-free fix against RTKLIB EX 2.5.1's
+/// `rnx2rtkp` with `pos1-ionoopt=dual-freq` on the same systems: V95 better, H95
+/// within 10%; with GPS and Galileo its V95 beats GPS-only L1 (measured: 1.63 m
+/// against 2.72 m; RTKLIB dual 2.18 m), with BeiDou too (1.34 m; RTKLIB 2.02 m).
 #[test]
 fn esbc_dual_frequency_no_worse_than_rtklib_and_better_than_gps_l1() {
     let (obs, nav, arp) = station("ESBC");
@@ -79,6 +79,7 @@ fn esbc_dual_frequency_no_worse_than_rtklib_and_better_than_gps_l1() {
     let gps_dual = day(obs, nav, &[Gnss::Gps], Frequencies::Dual);
     let both_single = day(obs, nav, &[Gnss::Gps, Gnss::Galileo], Frequencies::Single);
     let both_dual = day(obs, nav, &[Gnss::Gps, Gnss::Galileo], Frequencies::Dual);
+    let three_dual = day(obs, nav, &[Gnss::Gps, Gnss::Galileo, Gnss::Beidou], Frequencies::Dual);
     let (l1h, l1v) = h95_v95(&gps_l1.fixes, arp);
     let (sh, sv) = h95_v95(&both_single.fixes, arp);
     eprintln!(
@@ -101,6 +102,7 @@ fn esbc_dual_frequency_no_worse_than_rtklib_and_better_than_gps_l1() {
     for (name, ours, rtk) in [
         ("G dual", &gps_dual, "ex_esbc_g_dual.pos"),
         ("GE dual", &both_dual, "ex_esbc_ge_dual.pos"),
+        ("GEC dual", &three_dual, "ex_esbc_gec_dual.pos"),
     ] {
         let (h, v) = h95_v95(&ours.fixes, arp);
         let rtk_name = rtk;
@@ -123,14 +125,17 @@ fn esbc_dual_frequency_no_worse_than_rtklib_and_better_than_gps_l1() {
             h <= rh * 1.10 && v <= rv,
             "{name}: ours H95 {h} V95 {v}, RTKLIB {rh} {rv}"
         );
-        // RTKLIB's navsys is a bit mask (GPS 1, SBAS 2, Galileo 8): its run did use
-        // Galileo (measured: 10.6 satellites GPS alone, 18.5 with Galileo)
+        // RTKLIB's navsys is a bit mask (GPS 1, SBAS 2, Galileo 8, BeiDou 32): its run
+        // did use Galileo (measured: 10.6 satellites GPS alone, 18.5 with Galileo) and
+        // BeiDou (22.9: BeiDou-2 alone, the satellites with B2I)
         let ns = rtklib_mean_ns(rtk_name);
-        assert!(
-            if name == "GE dual" { ns > 17.0 } else { ns < 11.0 },
-            "{rtk_name}: {ns} satellites"
-        );
-        if name == "GE dual" {
+        let expected_ns = match name {
+            "G dual" => 8.0..11.0,
+            "GE dual" => 17.0..20.0,
+            _ => 21.0..25.0,
+        };
+        assert!(expected_ns.contains(&ns), "{rtk_name}: {ns} satellites");
+        if name != "G dual" {
             assert!(v < 0.7 * l1v, "{name}: V95 {v} against GPS L1's {l1v}");
         } else {
             // GPS alone on two frequencies: the ionosphere of a solar-minimum June day
@@ -145,6 +150,60 @@ fn esbc_dual_frequency_no_worse_than_rtklib_and_better_than_gps_l1() {
     // and the two systems on two frequencies beat them on one
     let (h, v) = h95_v95(&both_dual.fixes, arp);
     assert!(h < sh && v < sv, "dual H95 {h} V95 {v}, single {sh} {sv}");
+    // BeiDou's pairs (measured: 17.5k B1I+B3I rows, 3.5k B1I+B2I, 10k B1I alone
+    // on the BeiDou-3 satellites this receiver tracks without B3I) make the three
+    // systems better than two (measured H95/V95 1.07/1.34 m against 1.17/1.63)
+    let rows = |key: &str| three_dual.signals.get(key).copied().unwrap_or(0);
+    assert!(
+        rows("B1I+B3I") > 17_000 && rows("B1I+B2I") > 3_000 && rows("B1I") > 9_000,
+        "{:?}",
+        three_dual.signals
+    );
+    let (h3, v3) = h95_v95(&three_dual.fixes, arp);
+    assert!(
+        h3 < 0.95 * h && v3 < 0.9 * v,
+        "GEC dual H95 {h3} V95 {v3}, GE dual {h} {v}"
+    );
+}
+
+/// The receiver's delays differ between a system's signal groups: on ESBC, B1I
+/// alone sits 7 m from B1I + B3I, BeiDou-2's B1I + B3I 3.8 m and its B1I + B2I
+/// -1.8 m from BeiDou-3's B1I + B3I (their mean post-fit residuals before
+/// `nav::signal_bias`). Learnt, every group's mean residual is within 0.3 m of
+/// zero (measured: 0.02-0.10 m), and the groups being learnt wait out their
+/// first five minutes.
+#[test]
+fn esbc_signal_groups_learn_their_receiver_biases() {
+    let (obs, nav, _) = station("ESBC");
+    let mut opts = ReplayOptions::default();
+    opts.solver.frequencies = Frequencies::Dual;
+    let sols = replay_all(&data(obs), &[data(nav)], &opts);
+    let mut groups: BTreeMap<(bool, &str), (f64, usize)> = BTreeMap::new();
+    let mut waiting = 0;
+    for (k, s) in sols.iter().enumerate() {
+        for r in &s.outcome.sats {
+            if r.unused.is_some_and(|u| u.as_str() == "signal bias being learnt") && r.sat.gnss() == Gnss::Beidou {
+                waiting += 1;
+                assert!(k < 20, "epoch {k}: {} still waits", r.sat);
+            }
+            let (Some(res), None) = (r.residual_m, r.unused) else {
+                continue;
+            };
+            if r.sat.gnss() == Gnss::Beidou {
+                let e = groups.entry((r.sat.prn() <= 18, r.signal.unwrap_or("-"))).or_default();
+                *e = (e.0 + res, e.1 + 1);
+            }
+        }
+    }
+    assert!(waiting > 50, "{waiting} waits");
+    assert_eq!(groups.len(), 4, "{groups:?}");
+    for (key, (sum, n)) in &groups {
+        assert!(
+            *n > 3000 && (sum / *n as f64).abs() < 0.3,
+            "{key:?}: {n} rows, mean {}",
+            sum / *n as f64
+        );
+    }
 }
 
 /// ZIMM (RINEX 2.11, C1 + P2; C2 and C5 on the satellites that have them) on

@@ -11,7 +11,6 @@ use std::path::Path;
 
 use coastnav_core::config::SolverConfig;
 use coastnav_core::gnss::geodesy::EnuFrame;
-use coastnav_core::gnss::sat_id::{Gnss, GnssSet};
 use coastnav_core::integrity::raim::Integrity;
 use coastnav_core::nav::filter::FilterConfig;
 use coastnav_core::nav::iono_free::Frequencies;
@@ -114,21 +113,18 @@ fn zimm_sigmas_are_honest() {
     check("ZIMM", &h);
 }
 
-/// ESBC on two frequencies (GPS L1P+L2P, Galileo E1+E5b), against its ITRF
-/// antenna reference point: the ionosphere, which no residual sees, is gone
-/// from the rows, and what remains the learnt scale can size. Measured E/N/U
-/// inside 1.96 sigma 97.3/98.5/98.6%, median sigma_up 1.12 x the V RMS (single
-/// frequency: 84.3/94.8/92.5%, east short by a -0.33 m ionospheric bias).
+/// ESBC on two frequencies (GPS L1P+L2P, Galileo E1+E5b, BeiDou B1I+B3I or
+/// B1I+B2I, B1I alone where it has no second signal), against its ITRF antenna
+/// reference point: the ionosphere, which no residual sees, is gone from most rows,
+/// and what remains the learnt scale can size. Measured E/N/U inside 1.96 sigma
+/// 97.6/94.3/97.4%, median sigma_up 1.02 x the V RMS (GPS + Galileo: 97.3/98.5/98.6%;
+/// single frequency: 75.1/74.2/93.2%, east and north short by the ionosphere's
+/// biases).
 #[test]
 fn esbc_dual_frequency_sigmas_are_honest() {
     let (name, obs, nav, reference) = common::real_stations()[1];
     let mut opts = options("tcxo-unknown", ModelConfig::default());
     opts.solver.frequencies = Frequencies::Dual;
-    // BeiDou has no pair yet (B1I + B3I): with the default systems its rows stay
-    // on one frequency beside the iono-free ones, and up is over-covered (measured
-    // E/N/U 98.8/98.0/99.8%, sigma_up 1.41 x the V RMS); the two-frequency claim
-    // is GPS's and Galileo's
-    opts.solver.constellations = GnssSet::of(&[Gnss::Gps, Gnss::Galileo]);
     let h = honesty_with(&common::data(obs), &[common::data(nav)], &opts, reference);
     check(&format!("{name} dual"), &h);
 }

@@ -4,7 +4,9 @@
 use arrayvec::ArrayVec;
 
 use crate::config::SolverConfig;
-use crate::exclusion::{detect_and_exclude, normalised_prediction_residual, Checked, Excluded, HoldOut};
+use crate::exclusion::{
+    detect_and_exclude, normalised_prediction_residual, prediction_residual_m, Checked, Excluded, HoldOut,
+};
 use crate::gnss::constants::C_MPS;
 use crate::gnss::ephemeris::NavStore;
 use crate::gnss::sat_id::SatId;
@@ -17,6 +19,7 @@ use crate::nav::iono_free::{self, Combined, Frequencies};
 use crate::nav::measurement::{atmosphere, linearise, prepare, sagnac_range_m, Prepared, Unused};
 use crate::nav::noise::NoiseScale;
 use crate::nav::oscillator::{Oscillator, OscillatorError};
+use crate::nav::signal_bias::{GroupKey, SignalBiases};
 use crate::nav::smoothing::Smoother;
 use crate::nav::velocity::{self, NoVelocity, VelocityFix};
 use crate::nav::wls::{solve, NoFix, Prior, Rejections, UnkVector, WlsFix, CLOCK};
@@ -134,6 +137,8 @@ pub struct Engine {
     /// Dopplers several times noisier than one that stands (tracking under
     /// dynamics), which no C/N0 model tells.
     doppler_noise: NoiseScale,
+    /// The receiver's biases between a system's signal groups.
+    biases: SignalBiases,
 }
 
 impl Default for Engine {
@@ -184,6 +189,7 @@ impl Engine {
             noise: NoiseScale::new(cfg.model.learning),
             iono_known: (false, false),
             doppler_noise: NoiseScale::new(cfg.model.learning),
+            biases: SignalBiases::default(),
         }
     }
 
@@ -246,6 +252,7 @@ impl Engine {
                 Err(why) => rejected.push((o.sat, why)),
             }
         }
+        let learning = self.correct_signal_biases(&mut prepared, &mut held, &mut rejected);
         let mut solve_rejected = Rejections::new();
         let solved = match self.filter.as_ref().and_then(|f| f.predict(&obs.time)) {
             Some(pred) => self.aided(pred, &prepared, obs, nav, &mut solve_rejected),
@@ -312,6 +319,9 @@ impl Engine {
         if let Some(Integrity::Available(r)) = snapshot_test {
             if !r.fault_detected {
                 self.noise.learn(&obs.time, r.statistic, r.dof);
+                if let Ok(f) = &fix {
+                    self.learn_signal_biases(f, &prepared, &learning, &obs.time, nav);
+                }
             }
         }
         let scale = self.noise.scale();
@@ -384,6 +394,61 @@ impl Engine {
         velocity::solve_epoch(fix, prepared, &obs.sats, &model, prior.as_ref(), &mut |dof| {
             self.raim.threshold(dof)
         })
+    }
+
+    /// Each pseudorange less its signal group's learnt receiver bias; those of a
+    /// group not yet known leave the fix, returned (corrected by what is learnt so
+    /// far) for [`Engine::learn_signal_biases`].
+    fn correct_signal_biases(
+        &mut self,
+        prepared: &mut ArrayVec<Prepared, MAX_SV>,
+        held: &mut [Prepared],
+        rejected: &mut Rejections,
+    ) -> ArrayVec<Prepared, MAX_SV> {
+        self.biases.register(prepared);
+        for p in held.iter_mut() {
+            p.pseudorange_m -= self.biases.correction(p).bias_m;
+        }
+        let mut learning = ArrayVec::new();
+        prepared.retain(|p| {
+            let c = self.biases.correction(p);
+            p.pseudorange_m -= c.bias_m;
+            if !c.known {
+                learning.push(*p);
+                rejected.push((p.sat, Unused::SignalBiasUnknown));
+            }
+            c.known
+        });
+        learning
+    }
+
+    /// A fix that passed its test tells the groups' biases: the residuals of its
+    /// rows, and of the pseudoranges of groups still being learnt against it.
+    fn learn_signal_biases(
+        &mut self,
+        fix: &WlsFix,
+        prepared: &[Prepared],
+        learning: &[Prepared],
+        t: &GpsTime,
+        nav: &NavStore,
+    ) {
+        if !self.biases.mixed() {
+            return;
+        }
+        let mut residuals: ArrayVec<(GroupKey, f64), MAX_SV> = ArrayVec::new();
+        for (row, r) in fix.rows.iter().zip(&fix.residuals_m) {
+            if let Some(p) = prepared.iter().find(|p| p.sat == row.sat) {
+                residuals.push((GroupKey::of(p), *r));
+            }
+        }
+        for p in learning {
+            if let Ok(a) = atmosphere(p, &fix.receiver, nav.broadcast_iono(), &self.cfg.model) {
+                let row = linearise(p, &fix.ecef_m, &a);
+                // prepared and learning are one epoch's satellites: never more than MAX_SV
+                let _ = residuals.try_push((GroupKey::of(p), prediction_residual_m(fix, &row)));
+            }
+        }
+        self.biases.learn(&residuals, t);
     }
 
     /// Satellites excluded at this epoch stay out of the next ones.

@@ -209,5 +209,11 @@ pub fn normalised_prediction_residual(fix: &WlsFix, row: &Row) -> f64 {
     let g = design_row(row);
     let fix_var = info.try_inverse().map_or(f64::INFINITY, |cov| g.dot(&(cov * g)));
     let var = row.sigma_acc_m * row.sigma_acc_m + fix_var;
-    (row.prefit_m - clock_terms_m(&g, &fix.unknowns())) / var.sqrt()
+    prediction_residual_m(fix, row) / var.sqrt()
+}
+
+/// A row's residual against a fix it may have taken no part in, m: the row
+/// linearised at the fix's position, less the fix's clock terms.
+pub fn prediction_residual_m(fix: &WlsFix, row: &Row) -> f64 {
+    row.prefit_m - clock_terms_m(&design_row(row), &fix.unknowns())
 }

@@ -241,6 +241,9 @@ pub enum Unused {
     Excluded,
     /// Its system is not in `solver.constellations`.
     NotEnabled,
+    /// Its signal group's receiver bias is still being learnt
+    /// ([`crate::nav::signal_bias`]).
+    SignalBiasUnknown,
 }
 
 impl Unused {
@@ -252,6 +255,7 @@ impl Unused {
             Unused::NoSolution => "no solution",
             Unused::Excluded => "excluded by RAIM",
             Unused::NotEnabled => "constellation not enabled",
+            Unused::SignalBiasUnknown => "signal bias being learnt",
         }
     }
 }

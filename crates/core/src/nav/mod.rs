@@ -10,6 +10,7 @@ pub mod iono_free;
 pub mod measurement;
 pub mod noise;
 pub mod oscillator;
+pub mod signal_bias;
 pub mod smoothing;
 pub mod velocity;
 pub mod wls;

@@ -685,7 +685,9 @@ fn health(unused: Option<Unused>) -> Option<u8> {
     match unused {
         Some(Unused::Ephemeris(EphemerisIssue::Unhealthy)) => Some(HEALTH_BAD),
         Some(Unused::Ephemeris(_) | Unused::InvalidPseudorange | Unused::NotEnabled) => None,
-        None | Some(Unused::BelowMask | Unused::NoSolution | Unused::Excluded) => Some(HEALTH_OK),
+        None | Some(Unused::BelowMask | Unused::NoSolution | Unused::Excluded | Unused::SignalBiasUnknown) => {
+            Some(HEALTH_OK)
+        }
     }
 }
 
