@@ -9,8 +9,9 @@
 //! 7 m between B1I + B3I and B1I). And BeiDou-2 and BeiDou-3 differ on the same
 //! signal (B3I: 1.5 m on both a Septentrio and a u-blox X20). Each system's
 //! first-seen largest group is its reference; every other group's bias to it is
-//! the running mean of its median residual against fixes it took no part in, and the
-//! group joins the fix, corrected, once that mean rests on enough samples. A
+//! the running mean of its median residual against the fixes (less the
+//! reference's), learnt while the group waits out of the fix, which it joins,
+//! corrected, once that mean rests on enough samples. A
 //! system seen in one group only is never corrected: single-frequency fixes of
 //! one signal per system are as before.
 
