@@ -141,3 +141,26 @@ fn x20p_walk_solves_with_beidou_b3i() {
     // measured: BeiDou 0.49 m, Galileo 0.20 m (0.86 / 0.38 m before BeiDou's ionosphere)
     assert!(bds < 2.0, "BeiDou median |residual| {bds} m");
 }
+
+/// A constellation fault is monitored only while another system is solved beside
+/// it: its prior may then exceed the integrity budget (the ADD's 1e-4 for
+/// Galileo, or a GPS prior above 1e-7 as in the ADD's reference cases), and must
+/// not when the system is solved alone.
+#[test]
+fn a_constellation_prior_above_the_budget_needs_another_system() {
+    use coastnav::config::Config;
+    assert!(Config::parse("[solver.araim]\np_const = 1e-6\n").is_ok());
+    let alone = |systems: &str, araim: &str| {
+        Config::parse(&format!("[solver]\nconstellations = {systems}\n[solver.araim]\n{araim}"))
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    };
+    let e = alone(r#"["gps"]"#, "p_const = 1e-6\n").unwrap_err();
+    assert!(e.contains("solver.araim.p_const") && e.contains("only one"), "{e}");
+    assert!(alone(r#"["gps"]"#, "").is_ok());
+    // Galileo alone with the ADD's prior: refused, with the key to change
+    let e = alone(r#"["galileo"]"#, "").unwrap_err();
+    assert!(e.contains("solver.araim.p_const_galileo"), "{e}");
+    assert!(alone(r#"["galileo"]"#, "p_const_galileo = 1e-8\n").is_ok());
+    assert!(alone(r#"["gps", "galileo"]"#, "p_const = 1e-6\n").is_ok());
+}

@@ -110,6 +110,11 @@ impl SolverConfig {
         )?;
         self.model.validate(&k.key("model"))?;
         self.raim.validate(&k.key("raim"))?;
-        self.araim.validate(&k.key("araim"))
+        self.araim.validate(&k.key("araim"))?;
+        let mut systems = self.constellations.iter();
+        match (systems.next(), systems.next()) {
+            (Some(only), None) => self.araim.validate_alone(&k.key("araim"), only),
+            _ => Ok(()),
+        }
     }
 }

@@ -123,14 +123,6 @@ impl AraimConfig {
         k.probability("p_fa_vert", self.p_fa_vert, open)?;
         k.probability("p_fa_hor", self.p_fa_hor, open)?;
         k.probability("p_emt", self.p_emt, open)?;
-        // one constellation: its fault is never monitored, so it must fit the budget
-        k.check(
-            "p_const",
-            self.p_const,
-            self.p_const < self.p_hmi_vert + self.p_hmi_hor,
-            "must be below p_hmi_vert + p_hmi_hor (an unmonitored constellation fault \
-             above the integrity budget leaves no epoch with protection levels)",
-        )?;
         // ADD b_nom for GPS: 0.75 m; beyond 10 m a nominal bias is a fault, not a bias
         k.within("b_nom_m", self.b_nom_m, 0.0, 10.0, "must be within 0..10 m")?;
         // ADD TOL_PL: 5 cm; the bisection has no end at 0 and is coarse beyond a metre
@@ -396,10 +388,33 @@ fn systems_in(rows: &[AraimRow]) -> ArrayVec<(Gnss, u64), { Gnss::ALL.len() }> {
 
 /// The prior of `gnss`'s constellation-wide fault.
 fn p_const_of(gnss: Gnss, cfg: &AraimConfig) -> f64 {
-    match gnss {
-        Gnss::Galileo => cfg.p_const_galileo,
-        Gnss::Beidou => cfg.p_const_beidou,
-        _ => cfg.p_const,
+    cfg.p_const_of(gnss).1
+}
+
+impl AraimConfig {
+    /// The key and the prior of `gnss`'s constellation-wide fault.
+    pub fn p_const_of(&self, gnss: Gnss) -> (&'static str, f64) {
+        match gnss {
+            Gnss::Galileo => ("p_const_galileo", self.p_const_galileo),
+            Gnss::Beidou => ("p_const_beidou", self.p_const_beidou),
+            _ => ("p_const", self.p_const),
+        }
+    }
+
+    /// With one constellation solved its fault is never monitored (no other
+    /// system is left to see it), so its prior must fit the integrity budget:
+    /// above it no epoch would have protection levels. With two or more it is
+    /// monitored and may exceed the budget (the ADD's 1e-4 for Galileo does).
+    pub fn validate_alone(&self, prefix: &str, gnss: Gnss) -> Result<(), ConfigError> {
+        let (key, p) = self.p_const_of(gnss);
+        Keys(prefix).check(
+            key,
+            p,
+            p < self.p_hmi_vert + self.p_hmi_hor,
+            "must be below p_hmi_vert + p_hmi_hor while its system is the only one in \
+             solver.constellations (its fault would be unmonitored and no epoch would have \
+             protection levels): lower it or solve with another system beside it",
+        )
     }
 }
 
