@@ -174,6 +174,7 @@ mod tests {
         ("solver.araim.p_const", "1"),
         ("solver.araim.p_const_galileo", "1"),
         ("solver.araim.p_const_beidou", "1"),
+        ("solver.araim.p_const_qzss", "1"),
         ("solver.araim.p_clock", "-1e-5"),
         ("solver.araim.p_thres", "0"),
         ("solver.araim.p_hmi_vert", "1"),
@@ -334,7 +335,12 @@ mod tests {
             Config::parse(text).unwrap_or_else(|e| panic!("{text}: {e}"));
         }
         // a constellation fault above the whole integrity budget is never monitorable
-        rejected_naming("[solver.araim]\np_const = 2e-7\n", "solver.araim.p_const");
+        // with its system alone, and is with another beside it
+        rejected_naming(
+            "[solver]\nconstellations = [\"gps\"]\n[solver.araim]\np_const = 2e-7\n",
+            "solver.araim.p_const",
+        );
+        Config::parse("[solver.araim]\np_const = 2e-7\n").unwrap();
         let e = Config::parse("[solver.araim]\np_sat = 2.0\n").unwrap_err().to_string();
         assert!(e.contains("within 0..1"), "{e}");
     }

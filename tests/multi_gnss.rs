@@ -151,9 +151,11 @@ fn a_constellation_prior_above_the_budget_needs_another_system() {
     use coastnav::config::Config;
     assert!(Config::parse("[solver.araim]\np_const = 1e-6\n").is_ok());
     let alone = |systems: &str, araim: &str| {
-        Config::parse(&format!("[solver]\nconstellations = {systems}\n[solver.araim]\n{araim}"))
-            .map(|_| ())
-            .map_err(|e| e.to_string())
+        Config::parse(&format!(
+            "[solver]\nconstellations = {systems}\n[solver.araim]\n{araim}"
+        ))
+        .map(|_| ())
+        .map_err(|e| e.to_string())
     };
     let e = alone(r#"["gps"]"#, "p_const = 1e-6\n").unwrap_err();
     assert!(e.contains("solver.araim.p_const") && e.contains("only one"), "{e}");
@@ -163,4 +165,44 @@ fn a_constellation_prior_above_the_budget_needs_another_system() {
     assert!(e.contains("solver.araim.p_const_galileo"), "{e}");
     assert!(alone(r#"["galileo"]"#, "p_const_galileo = 1e-8\n").is_ok());
     assert!(alone(r#"["gps", "galileo"]"#, "p_const = 1e-6\n").is_ok());
+}
+
+/// QZSS on GPS's clock: ESBC (55 deg N) sees J01-J03 low in the east for part of
+/// the day. Their L1 C/A sat 0.9 m from GPS's (the mean residual with GPS's clock
+/// alone); learnt as a signal group, the mean is near zero and the day's fix as
+/// good as without them (measured H95/V95 1.132/1.514 m, without 1.132/1.515).
+#[test]
+fn esbc_solves_qzss_on_the_gps_clock() {
+    let (_, obs, nav, arp) = common::real_stations()[1];
+    let day = |systems: GnssSet| {
+        let mut opts = ReplayOptions::default();
+        opts.solver.constellations = systems;
+        common::replay_all(&data(obs), &[data(nav)], &opts)
+    };
+    let with = day(GnssSet::of(&[Gnss::Gps, Gnss::Galileo, Gnss::Beidou, Gnss::Qzss]));
+    let without = day(GnssSet::of(&[Gnss::Gps, Gnss::Galileo, Gnss::Beidou]));
+    let residuals: Vec<f64> = with
+        .iter()
+        .flat_map(|s| s.outcome.sats.iter())
+        .filter(|r| r.sat.gnss() == Gnss::Qzss && r.unused.is_none())
+        .filter_map(|r| r.residual_m)
+        .collect();
+    let mean = residuals.iter().sum::<f64>() / residuals.len() as f64;
+    assert!(
+        residuals.len() > 1000 && mean.abs() < 0.3,
+        "{} QZSS rows, mean {mean}",
+        residuals.len()
+    );
+    let h95_v95 = |sols: &[Solution]| {
+        let fixes: Vec<_> = sols
+            .iter()
+            .filter_map(|s| s.outcome.fix.as_ref().ok())
+            .map(|f| f.ecef_m)
+            .collect();
+        let (h, v) = common::hv_errors(&fixes, arp);
+        (common::quantile(&h, 0.95), common::quantile(&v, 0.95))
+    };
+    let ((h, v), (h0, v0)) = (h95_v95(&with), h95_v95(&without));
+    eprintln!("ESBC with QZSS H95 {h:.3} V95 {v:.3}, without {h0:.3} {v0:.3}");
+    assert!(h <= 1.01 * h0 && v <= 1.01 * v0, "with QZSS {h} {v}, without {h0} {v0}");
 }

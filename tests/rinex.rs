@@ -121,7 +121,8 @@ fn rtklib_convbin_rinex304() {
     for (file, epochs_n, sats_n) in [
         ("rtklib/derived/ubx_20080526.obs", 242, 2178),
         ("rtklib/derived/cres_20080526.obs", 312, 2775),
-        ("rtklib/derived/javad_20110115.obs", 130, 1560),
+        // javad: one QZSS satellite (J01) in every epoch beside 12 GPS
+        ("rtklib/derived/javad_20110115.obs", 130, 1690),
         ("rtklib/derived/oemv_200911218.obs", 46, 414),
     ] {
         let (epochs, r) = read_all(&data(file));
@@ -173,8 +174,9 @@ fn esbc_gzip_crinex3_matches_crx2rnx() {
 
     let (epochs, r) = read_all(&path);
     assert_eq!(epochs.len(), 2880);
-    // GPS L1 C/A and Galileo E1 (C1C) records, BeiDou B1I (C2I) ones
-    assert_eq!(sat_count(&epochs), 90_954);
+    // GPS L1 C/A and Galileo E1 (C1C) records, BeiDou B1I (C2I) ones, QZSS's
+    // L1 C/A (1449 of J01-J03's 1481 records have C1C)
+    assert_eq!(sat_count(&epochs), 92_403);
     let gps = epochs.iter().flat_map(|e| &e.sats).filter(|s| s.sat.is_gps()).count();
     assert_eq!(gps, 33_356);
     assert_eq!(epochs[0].time, GpsTime::new(2111, 4.0 * 86_400.0));
@@ -200,8 +202,9 @@ fn esbc_gzip_crinex3_matches_crx2rnx() {
         (3.05, "ESBC00DNK", "SEPT POLARX5")
     );
     assert_eq!(h.antenna_delta_hen_m, [0.216, 0.0, 0.0]);
-    // GLONASS, QZSS, SBAS records (BeiDou's 33,325 are read: 33,269 with C2I)
-    assert_eq!(r.skipped().other_system_sats, 39_706);
+    // GLONASS and SBAS records (BeiDou's 33,325 are read: 33,269 with C2I; QZSS's
+    // 1481, 1449 with C1C)
+    assert_eq!(r.skipped().other_system_sats, 39_706 - 1481);
 }
 
 /// `07590920.05o` compressed by RNX2CRX 4.1.0 (CRINEX 1.0): header and the first three epochs.

@@ -15,7 +15,7 @@ use crate::nav::measurement::ModelConfig;
 use crate::nav::wls::WlsConfig;
 
 /// The systems the measurement model knows (signals, ephemerides, biases).
-pub const SOLVED: GnssSet = GnssSet::of(&[Gnss::Gps, Gnss::Galileo, Gnss::Beidou]);
+pub const SOLVED: GnssSet = GnssSet::of(&[Gnss::Gps, Gnss::Galileo, Gnss::Beidou, Gnss::Qzss]);
 /// The systems solved with unless configured otherwise.
 pub const DEFAULT_CONSTELLATIONS: GnssSet = SOLVED;
 
@@ -81,14 +81,17 @@ impl SolverConfig {
             return Err(ConfigError::InvalidText {
                 key: k.key("constellations"),
                 value: list(),
-                why: format!("`{}` is not solved with yet (gps, galileo, beidou are)", g.as_str()),
+                why: format!(
+                    "`{}` is not solved with yet (gps, galileo, beidou, qzss are)",
+                    g.as_str()
+                ),
             });
         }
         if self.constellations.is_empty() {
             return Err(ConfigError::InvalidText {
                 key: k.key("constellations"),
                 value: list(),
-                why: "names no system (gps, galileo, beidou)".into(),
+                why: "names no system (gps, galileo, beidou, qzss)".into(),
             });
         }
         // GDOP is never below ~1.5 (four satellites at best); RTKLIB's MAXGDOP is 30

@@ -122,6 +122,8 @@ pub enum IngestEvent {
     Ephemeris(GpsEphemeris),
     GalEphemeris(GalEphemeris),
     BdsEphemeris(BdsEphemeris),
+    /// A QZSS LNAV set, PRN 193-202.
+    QzssEphemeris(GpsEphemeris),
     /// GPS's Klobuchar coefficients (LNAV subframe 4 page 18).
     Iono(KlobucharParams),
     /// BeiDou's (D1 subframe 1 of any satellite, D2 subframe 1 page 2): the same eight

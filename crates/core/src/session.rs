@@ -105,6 +105,9 @@ impl Session {
             IngestEvent::BdsEphemeris(e) => {
                 self.nav.beidou.insert(e);
             }
+            IngestEvent::QzssEphemeris(e) => {
+                self.nav.qzss.insert(e);
+            }
             IngestEvent::Iono(k) => self.nav.iono = Some(k),
             IngestEvent::BdsIono(k) => self.nav.bds_iono = Some(k),
             IngestEvent::Utc(u) => self.nav.utc = Some(u),

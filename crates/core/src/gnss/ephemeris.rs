@@ -366,6 +366,17 @@ impl GpsEphemeris {
     }
 }
 
+/// QZSS LNAV sets by PRN (193-202), apart from GPS's store.
+pub type QzssStore = super::store::SetStore<GpsEphemeris>;
+
+/// An empty [`QzssStore`].
+pub fn qzss_store() -> QzssStore {
+    super::store::SetStore::new(super::constants::QZSS_PRN_BASE + MAX_QZSS_SVID, 48)
+}
+
+/// QZSS satellite numbers (svId 1-10, PRN 193-202; IS-QZSS-PNT 3.1.1).
+pub const MAX_QZSS_SVID: u8 = 10;
+
 /// QZSS LNAV sets live in a [`super::store::SetStore`] (GPS's own is [`NavStore`]).
 impl StoredSet for GpsEphemeris {
     fn prn(&self) -> u8 {
@@ -412,6 +423,9 @@ pub struct NavStore {
     by_prn: Vec<Vec<GpsEphemeris>>,
     pub galileo: GalStore,
     pub beidou: BdsStore,
+    /// QZSS LNAV sets by PRN 193-202 ([`crate::gnss::constants::QZSS_PRN_BASE`] +
+    /// the QZSS satellite number).
+    pub qzss: QzssStore,
     /// GPS's Klobuchar coefficients (LNAV subframe 4 page 18, RINEX GPSA/GPSB).
     pub iono: Option<KlobucharParams>,
     /// BeiDou's (D1 subframe 1, D2 page 2, RINEX BDSA/BDSB): same coefficients, own model.
@@ -432,6 +446,7 @@ impl NavStore {
             by_prn: vec![Vec::new(); MAX_GPS_PRN as usize + 1],
             galileo: GalStore::new(),
             beidou: bds_store(),
+            qzss: qzss_store(),
             iono: None,
             bds_iono: None,
             utc: None,
@@ -473,6 +488,11 @@ impl NavStore {
                 }
                 Ok(state)
             }
+            // QZSS time is GPS time and its LNAV GPS's (IS-QZSS-PNT 3.1.1, 4.1.2)
+            Gnss::Qzss => Ok(self
+                .qzss
+                .select(super::constants::QZSS_PRN_BASE + sat.prn(), t_rx)?
+                .state_at_transmit(t_rx, pr_m)),
             _ => Err(EphemerisIssue::NoEphemeris),
         }
     }

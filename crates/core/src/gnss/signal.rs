@@ -139,7 +139,8 @@ impl Signal {
     /// ublox.c reads them alike).
     pub fn from_ubx(gnss: Gnss, sig_id: u8) -> Option<Signal> {
         Some(match (gnss, sig_id) {
-            (Gnss::Gps, 0) => Signal::GpsL1ca,
+            // QZSS L1 C/A is GPS's signal (IS-QZSS-PNT 5.2)
+            (Gnss::Gps | Gnss::Qzss, 0) => Signal::GpsL1ca,
             (Gnss::Gps, 3 | 4) => Signal::GpsL2c,
             (Gnss::Gps, 6 | 7) => Signal::GpsL5,
             (Gnss::Galileo, 0 | 1) => Signal::GalE1,
@@ -239,6 +240,8 @@ mod tests {
     #[test]
     fn ubx_signal_ids() {
         assert_eq!(Signal::from_ubx(Gnss::Gps, 4), Some(Signal::GpsL2c));
+        assert_eq!(Signal::from_ubx(Gnss::Qzss, 0), Some(Signal::GpsL1ca));
+        assert_eq!(Signal::from_ubx(Gnss::Qzss, 4), None); // L2C: QZSS stays on L1 C/A
         assert_eq!(Signal::from_ubx(Gnss::Gps, 7), Some(Signal::GpsL5));
         assert_eq!(Signal::from_ubx(Gnss::Galileo, 1), Some(Signal::GalE1));
         assert_eq!(Signal::from_ubx(Gnss::Galileo, 3), Some(Signal::GalE5a));

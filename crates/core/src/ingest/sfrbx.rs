@@ -8,12 +8,10 @@
 use crate::gnss::beidou::d1d2::{BdsCounts, BdsDecoder, BdsOutput};
 use crate::gnss::beidou::{bds_store, BdsStore};
 use crate::gnss::corrections::KlobucharParams;
-use crate::gnss::ephemeris::GpsEphemeris;
 use crate::gnss::galileo::fnav::{FnavCounts, FnavDecoder};
 use crate::gnss::galileo::inav::{InavCounts, InavDecoder, InavOutput};
 use crate::gnss::galileo::{GalEphemeris, GalStore};
 use crate::gnss::lnav::{LnavDecoder, LnavOutput, LnavStats};
-use crate::gnss::store::SetStore;
 use crate::obs::IngestEvent;
 
 pub use crate::ubx::GNSS_GPS;
@@ -32,7 +30,7 @@ const SIG_BDS_D1D2: [u8; 6] = [0, 1, 2, 3, 4, 10];
 /// QZSS L1 C/A (LNAV); L1S, L2C and L5 carry other messages.
 const SIG_QZSS_L1CA: u8 = 0;
 pub use crate::gnss::constants::QZSS_PRN_BASE;
-pub const MAX_QZSS_SVID: u8 = 10;
+pub use crate::gnss::ephemeris::{QzssStore, MAX_QZSS_SVID};
 
 /// SFRBX frames of one constellation: how many came, and how many were of a signal
 /// whose message is not decoded here (GPS CNAV, Galileo E6-B C/NAV-HAS, BeiDou B-CNAV,
@@ -70,9 +68,6 @@ impl SfrbxCounts {
     }
 }
 
-/// QZSS LNAV sets by PRN (193-202), apart from GPS's store.
-pub type QzssStore = SetStore<GpsEphemeris>;
-
 /// The decoders and stores of the non-GPS messages.
 pub struct NavMessages {
     inav: InavDecoder,
@@ -102,7 +97,7 @@ impl Default for NavMessages {
             beidou: bds_store(),
             beidou_iono: None,
             qzss_lnav: LnavDecoder::for_qzss(),
-            qzss: SetStore::new(QZSS_PRN_BASE + MAX_QZSS_SVID, 48),
+            qzss: crate::gnss::ephemeris::qzss_store(),
             qzss_no_week: 0,
             counts: SfrbxCounts::default(),
         }
@@ -171,7 +166,7 @@ impl NavMessages {
             }
             GNSS_QZSS if sig_id == SIG_QZSS_L1CA => {
                 self.count(gnss_id, true);
-                self.qzss_lnav(sv_id, words, gps_week);
+                return self.qzss_lnav(sv_id, words, gps_week);
             }
             _ => {
                 self.count(gnss_id, false);
@@ -210,24 +205,28 @@ impl NavMessages {
         }
     }
 
-    /// QZSS L1 C/A: the LNAV decoder with the svId as its slot; sets get PRN 193-202.
-    fn qzss_lnav(&mut self, sv_id: u8, words: &[u32], gps_week: Option<u32>) {
+    /// QZSS L1 C/A: the LNAV decoder with the svId as its slot; sets get PRN 193-202
+    /// and go to the engine when new.
+    fn qzss_lnav(&mut self, sv_id: u8, words: &[u32], gps_week: Option<u32>) -> Option<IngestEvent> {
         let Some(week) = gps_week else {
             self.qzss_no_week += 1;
-            return;
+            return None;
         };
         if !(1..=MAX_QZSS_SVID).contains(&sv_id) {
             // the decoder counts the PRN as a reject
             let _ = self.qzss_lnav.push(0, words, week);
-            return;
+            return None;
         }
         match self.qzss_lnav.push(sv_id, words, week) {
             Ok(Some(LnavOutput::Ephemeris(mut e))) => {
                 e.prn = QZSS_PRN_BASE + sv_id;
-                self.qzss.insert(e);
+                self.qzss.insert(e).then_some(IngestEvent::QzssEphemeris(e))
             }
-            Ok(_) => {}
-            Err(e) => tracing::debug!(sv_id, error = %e, "QZSS LNAV subframe rejected"),
+            Ok(_) => None,
+            Err(e) => {
+                tracing::debug!(sv_id, error = %e, "QZSS LNAV subframe rejected");
+                None
+            }
         }
     }
 }
@@ -235,10 +234,12 @@ impl NavMessages {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gnss::ephemeris::GpsEphemeris;
     use crate::gnss::lnav::{encode_subframe, LnavContent, WordPolarity};
 
     /// A QZSS LNAV frame (the GPS encoder: QZSS L1 C/A is the same message) from svId 3:
-    /// decoded by QZSS's own LNAV decoder into PRN 195, kept apart from GPS.
+    /// decoded by QZSS's own LNAV decoder into PRN 195, kept apart from GPS, and
+    /// given to the engine once.
     #[test]
     fn qzss_lnav_reuses_the_gps_decoder_apart_from_gps() {
         let eph = GpsEphemeris {
@@ -261,10 +262,15 @@ mod tests {
             utc: None,
         };
         let mut nav = NavMessages::default();
-        for k in 0..3 {
-            let words = encode_subframe(&content, 6000 + 6 * k, WordPolarity::WholeWordComplemented);
-            nav.push(GNSS_QZSS, SIG_QZSS_L1CA, 3, &words, Some(2363));
+        let mut events = Vec::new();
+        for k in 0..6 {
+            let words = encode_subframe(&content, 6000 + 6 * (k % 3), WordPolarity::WholeWordComplemented);
+            events.extend(nav.push(GNSS_QZSS, SIG_QZSS_L1CA, 3, &words, Some(2363)));
         }
+        assert!(
+            matches!(events.as_slice(), [IngestEvent::QzssEphemeris(e)] if e.prn == 195),
+            "{events:?}"
+        );
         let sets: Vec<&GpsEphemeris> = nav.qzss.iter().collect();
         assert_eq!(sets.len(), 1);
         let q = sets[0];
@@ -277,7 +283,7 @@ mod tests {
         assert_eq!(
             nav.counts.qzss,
             SignalCounts {
-                frames: 5,
+                frames: 8,
                 unsupported_signal: 1
             }
         );

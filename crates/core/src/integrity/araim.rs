@@ -54,6 +54,9 @@ pub struct AraimConfig {
     /// constellation without published commitments; BeiDou publishes none in its
     /// open service performance standard, B1I 3.0).
     pub p_const_beidou: f64,
+    /// The same for QZSS: 1e-4, for the same reason (its performance standard,
+    /// IS-QZSS-PNT's PS, commits to no constellation fault rate).
+    pub p_const_qzss: f64,
     /// Prior probability that the clock-prior row is faulted, e.g. an oscillator jump
     /// (ours, not the ADD's: 1e-5, as likely as one satellite).
     pub p_clock: f64,
@@ -81,6 +84,7 @@ impl Default for AraimConfig {
             p_const: 1e-8,
             p_const_galileo: 1e-4,
             p_const_beidou: 1e-4,
+            p_const_qzss: 1e-4,
             p_clock: 1e-5,
             p_thres: 8e-8,
             p_hmi_vert: 9.8e-8,
@@ -113,6 +117,12 @@ impl AraimConfig {
             "p_const_beidou",
             self.p_const_beidou,
             (0.0..1.0).contains(&self.p_const_beidou),
+            prior,
+        )?;
+        k.check(
+            "p_const_qzss",
+            self.p_const_qzss,
+            (0.0..1.0).contains(&self.p_const_qzss),
             prior,
         )?;
         k.check("p_clock", self.p_clock, (0.0..1.0).contains(&self.p_clock), prior)?;
@@ -397,6 +407,7 @@ impl AraimConfig {
         match gnss {
             Gnss::Galileo => ("p_const_galileo", self.p_const_galileo),
             Gnss::Beidou => ("p_const_beidou", self.p_const_beidou),
+            Gnss::Qzss => ("p_const_qzss", self.p_const_qzss),
             _ => ("p_const", self.p_const),
         }
     }

@@ -1,19 +1,20 @@
-//! The receiver's code biases between the signal groups of one system
-//! (docs/measurement-model.md, "Signal groups").
+//! The receiver's code biases between the signal groups that share one clock
+//! unknown (docs/measurement-model.md, "Signal groups").
 //!
 //! One receiver clock and one inter-system bias per system absorb whatever delay
 //! all of a system's pseudoranges share, not the differences between its groups:
 //! an iono-free pair carries `a1 d1 + a2 d2` of the receiver's hardware delays d,
 //! a single signal `d1`, so a sky that mixes them (GPS L1 C/A + L2C beside L1 C/A
 //! alone; BeiDou B1I + B3I beside B1I alone) leaves metres between them (ESBC:
-//! 7 m between B1I + B3I and B1I). And BeiDou-2 and BeiDou-3 differ on the same
-//! signal (B3I: 1.5 m on both a Septentrio and a u-blox X20). Each system's
+//! 7 m between B1I + B3I and B1I). BeiDou-2 and BeiDou-3 differ on the same
+//! signal (B3I: 1.5 m on both a Septentrio and a u-blox X20), and QZSS's L1 C/A,
+//! solved on GPS's clock, differs from GPS's (ESBC: -0.9 m). Each clock's
 //! first-seen largest group is its reference; every other group's bias to it is
 //! the running mean of its median residual against the fixes (less the
 //! reference's), learnt while the group waits out of the fix, which it joins,
-//! corrected, once that mean rests on enough samples. A
-//! system seen in one group only is never corrected: single-frequency fixes of
-//! one signal per system are as before.
+//! corrected, once that mean rests on enough samples. A clock with one group
+//! only is never corrected: single-frequency fixes of one signal per system
+//! without QZSS are as before.
 
 use arrayvec::ArrayVec;
 
@@ -21,6 +22,7 @@ use crate::gnss::sat_id::{Gnss, SatId};
 use crate::gnss::signal::Signal;
 use crate::gnss::time::GpsTime;
 use crate::nav::measurement::Prepared;
+use crate::nav::wls::isb_index;
 use crate::obs::MAX_SV;
 
 /// Groups tracked at once: GPS's five signals and pairs, Galileo's three,
@@ -43,9 +45,12 @@ const MAX_SAMPLE_M: f64 = 100.0;
 const CORRECTED_ABOVE_M: f64 = 0.75;
 
 /// Which receiver delay a pseudorange carries: its system, the satellites'
-/// generation where it matters, and its signal or iono-free pair.
+/// generation where it matters, and its signal or iono-free pair. Its `clock` is
+/// the unknown it shares with other groups: its system's own, or GPS's for the
+/// systems without an inter-system bias (QZSS).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GroupKey {
+    clock: Gnss,
     gnss: Gnss,
     generation: u8,
     first: Signal,
@@ -57,8 +62,10 @@ impl GroupKey {
         let (first, second) = p
             .iono_free
             .map_or((p.signal, None), |pair| (pair.first, Some(pair.second)));
+        let gnss = p.sat.gnss();
         GroupKey {
-            gnss: p.sat.gnss(),
+            clock: if isb_index(gnss).is_some() { gnss } else { Gnss::Gps },
+            gnss,
             generation: second.map_or(0, |_| generation(p.sat)),
             first,
             second,
@@ -132,11 +139,11 @@ pub struct SignalBiases {
 }
 
 impl SignalBiases {
-    /// Make this epoch's new groups known: a system's reference is its largest
+    /// Make this epoch's new groups known: a clock's reference is its largest
     /// group of the epoch where it first appears; a group beyond [`MAX_GROUPS`]
     /// stays unknown (and its pseudoranges unused).
     pub fn register(&mut self, prepared: &[Prepared]) {
-        let seen: ArrayVec<Gnss, MAX_GROUPS> = self.groups.iter().map(|g| g.key.gnss).collect();
+        let seen: ArrayVec<Gnss, MAX_GROUPS> = self.groups.iter().map(|g| g.key.clock).collect();
         for p in prepared {
             let key = GroupKey::of(p);
             if self.find(key).is_some() || self.groups.is_full() {
@@ -144,7 +151,7 @@ impl SignalBiases {
             }
             self.groups.push(Group {
                 key,
-                reference: !seen.contains(&key.gnss) && largest(prepared, key.gnss) == Some(key),
+                reference: !seen.contains(&key.clock) && largest(prepared, key.clock) == Some(key),
                 bias_m: 0.0,
                 samples: 0,
                 first: None,
@@ -170,7 +177,7 @@ impl SignalBiases {
         )
     }
 
-    /// Whether any system has more than one group: otherwise there is nothing to
+    /// Whether any clock has more than one group: otherwise there is nothing to
     /// learn.
     pub fn mixed(&self) -> bool {
         self.groups.iter().any(|g| !g.reference)
@@ -179,17 +186,17 @@ impl SignalBiases {
     /// Learn from one fix that passed its test: `residuals` are each corrected
     /// pseudorange's residual against it (post-fit for the rows in it, predicted
     /// for those it left out), m. Each group's sample is its median residual less
-    /// its reference's; a system whose reference is absent this epoch learns nothing.
+    /// its reference's; a clock whose reference is absent this epoch learns nothing.
     pub fn learn(&mut self, residuals: &[(GroupKey, f64)], t: &GpsTime) {
         let middle = |key: GroupKey| median(residuals.iter().filter(|(k, _)| *k == key).map(|(_, r)| *r));
         let references: ArrayVec<(Gnss, f64), 8> = self
             .groups
             .iter()
             .filter(|g| g.reference)
-            .filter_map(|g| Some((g.key.gnss, middle(g.key)?)))
+            .filter_map(|g| Some((g.key.clock, middle(g.key)?)))
             .collect();
         for g in self.groups.iter_mut().filter(|g| !g.reference) {
-            let Some(&(_, reference_m)) = references.iter().find(|(s, _)| *s == g.key.gnss) else {
+            let Some(&(_, reference_m)) = references.iter().find(|(s, _)| *s == g.key.clock) else {
                 continue;
             };
             match middle(g.key).map(|m| m - reference_m) {
@@ -210,11 +217,11 @@ fn median(values: impl Iterator<Item = f64>) -> Option<f64> {
     (n > 0).then(|| 0.5 * (v[(n - 1) / 2] + v[n / 2]))
 }
 
-/// The group of `gnss` with the most pseudoranges in `prepared` (the first of equals).
-fn largest(prepared: &[Prepared], gnss: Gnss) -> Option<GroupKey> {
+/// The group on `clock` with the most pseudoranges in `prepared` (the first of equals).
+fn largest(prepared: &[Prepared], clock: Gnss) -> Option<GroupKey> {
     let size = |k: GroupKey| prepared.iter().filter(|q| GroupKey::of(q) == k).count();
     let mut best: Option<(GroupKey, usize)> = None;
-    for k in prepared.iter().filter(|q| q.sat.gnss() == gnss).map(GroupKey::of) {
+    for k in prepared.iter().map(GroupKey::of).filter(|k| k.clock == clock) {
         let n = size(k);
         if best.is_none_or(|(_, m)| n > m) {
             best = Some((k, n));

@@ -102,6 +102,9 @@ impl NavData {
         for e in self.beidou {
             nav.beidou.insert(e);
         }
+        for e in self.qzss {
+            nav.qzss.insert(e);
+        }
         nav.iono = nav.iono.or(self.iono);
         nav.bds_iono = nav.bds_iono.or(self.beidou_iono);
         nav.utc = nav.utc.or(self.utc);

@@ -52,10 +52,12 @@ pub struct ObsHeader {
     pub galileo_obs_types: Vec<String>,
     /// The RINEX 3 `C` list (RINEX 2: empty; BeiDou is not read from RINEX 2).
     pub beidou_obs_types: Vec<String>,
+    /// The RINEX 3 `J` list (RINEX 2: empty; QZSS is not read from RINEX 2).
+    pub qzss_obs_types: Vec<String>,
 }
 
 /// The systems read, in the order of [`ObsReader`]'s column tables.
-const READ_SYSTEMS: [Gnss; 3] = [Gnss::Gps, Gnss::Galileo, Gnss::Beidou];
+const READ_SYSTEMS: [Gnss; 4] = [Gnss::Gps, Gnss::Galileo, Gnss::Beidou, Gnss::Qzss];
 
 /// Records and satellites the reader left out, by reason.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -143,6 +145,8 @@ fn second_codes(gnss: Gnss, major: u32) -> &'static [(&'static str, Signal)] {
         (2, _) => &SECOND_CODES_V2,
         (_, Gnss::Galileo) => &SECOND_CODES_GAL,
         (_, Gnss::Beidou) => &SECOND_CODES_BDS,
+        // QZSS is solved on L1 C/A alone (its pairs' clocks are not formed)
+        (_, Gnss::Qzss) => &[],
         _ => &SECOND_CODES_GPS,
     }
 }
@@ -705,7 +709,8 @@ fn v2_obs_types(h: &mut ObsHeader, p: &mut HeaderParser, line: &[u8]) -> Result<
     Ok(())
 }
 
-/// `A1,2X,I3,13(1X,A3)`; continuation lines have a blank system. GPS, Galileo and BeiDou are kept.
+/// `A1,2X,I3,13(1X,A3)`; continuation lines have a blank system. GPS, Galileo, BeiDou
+/// and QZSS are kept.
 fn v3_obs_types(h: &mut ObsHeader, p: &mut HeaderParser, line: &[u8]) -> Result<(), String> {
     let sys = line.first().copied().unwrap_or(b' ');
     if sys != b' ' {
@@ -715,6 +720,7 @@ fn v3_obs_types(h: &mut ObsHeader, p: &mut HeaderParser, line: &[u8]) -> Result<
         b'G' => &mut h.gps_obs_types,
         b'E' => &mut h.galileo_obs_types,
         b'C' => &mut h.beidou_obs_types,
+        b'J' => &mut h.qzss_obs_types,
         _ => return Ok(()),
     };
     if sys != b' ' {
@@ -773,8 +779,9 @@ fn columns(h: &ObsHeader, p: &HeaderParser, gnss: Gnss) -> Columns {
     let list = match gnss {
         Gnss::Galileo if !v2 => &h.galileo_obs_types,
         Gnss::Beidou if !v2 => &h.beidou_obs_types,
-        // RINEX 2's one list: GPS's (BeiDou is not read from it)
-        Gnss::Beidou => return Columns::default(),
+        Gnss::Qzss if !v2 => &h.qzss_obs_types,
+        // RINEX 2's one list: GPS's (BeiDou and QZSS are not read from it)
+        Gnss::Beidou | Gnss::Qzss => return Columns::default(),
         _ => &h.gps_obs_types,
     };
     let letter = gnss.letter() as u8;
