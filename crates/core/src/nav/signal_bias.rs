@@ -186,20 +186,30 @@ impl SignalBiases {
     /// Learn from one fix that passed its test: `residuals` are each corrected
     /// pseudorange's residual against it (post-fit for the rows in it, predicted
     /// for those it left out), m. Each group's sample is its median residual less
-    /// its reference's; a clock whose reference is absent this epoch learns nothing.
+    /// its reference's; where the reference has no rows this epoch (its satellites
+    /// set), less the median of the other known groups' (corrected to the
+    /// reference, they stand for it), so that a group seen later still learns.
     pub fn learn(&mut self, residuals: &[(GroupKey, f64)], t: &GpsTime) {
-        let middle = |key: GroupKey| median(residuals.iter().filter(|(k, _)| *k == key).map(|(_, r)| *r));
-        let references: ArrayVec<(Gnss, f64), 8> = self
+        let known: ArrayVec<(GroupKey, bool), MAX_GROUPS> = self
             .groups
             .iter()
-            .filter(|g| g.reference)
-            .filter_map(|g| Some((g.key.clock, middle(g.key)?)))
+            .filter(|g| g.known())
+            .map(|g| (g.key, g.reference))
             .collect();
+        let known = &known;
+        let median_where =
+            |keep: &dyn Fn(GroupKey) -> bool| median(residuals.iter().filter(|(k, _)| keep(*k)).map(|(_, r)| *r));
         for g in self.groups.iter_mut().filter(|g| !g.reference) {
-            let Some(&(_, reference_m)) = references.iter().find(|(s, _)| *s == g.key.clock) else {
+            let key = g.key;
+            let of_clock = |reference: bool| {
+                move |k: GroupKey| {
+                    k != key && k.clock == key.clock && known.iter().any(|(q, r)| *q == k && (*r || !reference))
+                }
+            };
+            let Some(level) = median_where(&of_clock(true)).or_else(|| median_where(&of_clock(false))) else {
                 continue;
             };
-            match middle(g.key).map(|m| m - reference_m) {
+            match median_where(&|k| k == key).map(|m| m - level) {
                 Some(sample) if sample.is_finite() && sample.abs() <= MAX_SAMPLE_M => g.learn(sample, t),
                 _ => {}
             }
@@ -311,6 +321,29 @@ mod tests {
         assert!((b.correction(&sky[6]).bias_m - 3.5).abs() < 0.05);
         assert_eq!(b.correction(&sky[0]).bias_m, 0.0);
         assert_eq!(b.correction(&sky[2]).bias_m, 0.0);
+        // the reference's satellites set; a group first seen after that learns
+        // against the known ones (B1I alone, corrected to the reference)
+        let c9 = prepared(
+            SatId::new(Gnss::Beidou, 9).unwrap(),
+            Signal::BdsB1i,
+            Some(Signal::BdsB2i),
+        );
+        let later = [sky[1], sky[4], c9];
+        b.register(&later);
+        assert!(!b.correction(&c9).known);
+        for i in 0..12 {
+            let residuals: Vec<(GroupKey, f64)> = later
+                .iter()
+                .map(|p| {
+                    let truth = if p.sat.prn() == 9 { -2.0 } else { 7.0 };
+                    (GroupKey::of(p), truth - b.correction(p).bias_m)
+                })
+                .collect();
+            b.learn(&residuals, &t(400.0 + 30.0 * i as f64));
+        }
+        let c = b.correction(&c9);
+        assert!(c.known && (c.bias_m + 2.0).abs() < 1e-9, "{c:?}");
+        assert!((b.correction(&sky[1]).bias_m - 7.0).abs() < 0.05);
     }
 
     #[test]
@@ -336,7 +369,7 @@ mod tests {
         let before = b2.correction(&two[2]);
         b2.learn(&[(keys[2], 500.0), (keys[1], 0.0)], &t(100.0));
         assert_eq!(b2.correction(&two[2]), before);
-        // a system without its reference this epoch learns nothing
+        // a clock without a known group this epoch learns nothing
         b2.learn(&[(keys[2], 5.0)], &t(120.0));
         assert_eq!(b2.correction(&two[2]), before);
     }
