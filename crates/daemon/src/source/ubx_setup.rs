@@ -133,8 +133,9 @@ pub fn messages(generation: Generation, rate_ms: u16) -> Vec<ConfigMessage> {
 
 /// CFG-SIGNAL-* keys, type L (one byte, 1 = enabled), from the u-blox interface
 /// descriptions (ZED-F9P UBX-18010854 and ZED-X20P UBX-23006991, CFG-SIGNAL);
-/// the F9 ones as the `ublox` crate's table has them, the L5 / E5a ones (X20 and
-/// the L5 variants only) as SparkFun's `u-blox_config_keys.h` transcribes them.
+/// the F9 ones as the `ublox` crate's table has them, the L5 / E5a / B3I ones (X20
+/// and the L5 variants only) as SparkFun's `u-blox_config_keys.h` and pyubx2's
+/// configuration database transcribe them.
 mod signal_key {
     pub const GPS_ENA: u32 = 0x1031_001f;
     pub const GPS_L1CA_ENA: u32 = 0x1031_0001;
@@ -145,8 +146,10 @@ mod signal_key {
     pub const GAL_E5A_ENA: u32 = 0x1031_0009;
     pub const GAL_E5B_ENA: u32 = 0x1031_000a;
     pub const BDS_ENA: u32 = 0x1031_0022;
-    /// B1I.
+    /// B1I, B2I (F9 only), B3I (X20).
     pub const BDS_B1_ENA: u32 = 0x1031_000d;
+    pub const BDS_B2_ENA: u32 = 0x1031_000e;
+    pub const BDS_B3_ENA: u32 = 0x1031_0010;
     pub const QZSS_ENA: u32 = 0x1031_0024;
     pub const QZSS_L1CA_ENA: u32 = 0x1031_0012;
     pub const QZSS_L2C_ENA: u32 = 0x1031_0015;
@@ -154,8 +157,8 @@ mod signal_key {
 
 /// The signal sets the engine can use, widest first: each receiver family's
 /// bands (issue 17: X20 L1/L2/L5 and E1/E5a/E5b; F9 L1/L2 and E1/E5b; one band
-/// for M10 and the other single-band parts), with BeiDou B1I and QZSS L1C/A (+L2C)
-/// beside. Only enables: GLONASS and the signals not named are left as the
+/// for M10 and the other single-band parts), with BeiDou B1I (+B3I on the X20, +B2I
+/// on the F9: the engine's pairs) and QZSS L1C/A (+L2C) beside. Only enables: GLONASS and the signals not named are left as the
 /// receiver has them. A receiver NAKs a set naming a signal it lacks, so the
 /// first set it acknowledges is its widest (F9: changing signals restarts the
 /// GNSS subsystem, a second or so without measurements).
@@ -163,7 +166,7 @@ const SIGNAL_SETS: [(&str, &[u32]); 3] = {
     use signal_key::*;
     [
         (
-            "CFG-VALSET CFG-SIGNAL GPS L1/L2/L5, Galileo E1/E5a/E5b, BeiDou B1I, QZSS L1/L2 (X20)",
+            "CFG-VALSET CFG-SIGNAL GPS L1/L2/L5, Galileo E1/E5a/E5b, BeiDou B1I/B3I, QZSS L1/L2 (X20)",
             &[
                 GPS_ENA,
                 GPS_L1CA_ENA,
@@ -175,13 +178,14 @@ const SIGNAL_SETS: [(&str, &[u32]); 3] = {
                 GAL_E5B_ENA,
                 BDS_ENA,
                 BDS_B1_ENA,
+                BDS_B3_ENA,
                 QZSS_ENA,
                 QZSS_L1CA_ENA,
                 QZSS_L2C_ENA,
             ],
         ),
         (
-            "CFG-VALSET CFG-SIGNAL GPS L1/L2, Galileo E1/E5b, BeiDou B1I, QZSS L1/L2 (F9)",
+            "CFG-VALSET CFG-SIGNAL GPS L1/L2, Galileo E1/E5b, BeiDou B1I/B2I, QZSS L1/L2 (F9)",
             &[
                 GPS_ENA,
                 GPS_L1CA_ENA,
@@ -191,6 +195,7 @@ const SIGNAL_SETS: [(&str, &[u32]); 3] = {
                 GAL_E5B_ENA,
                 BDS_ENA,
                 BDS_B1_ENA,
+                BDS_B2_ENA,
                 QZSS_ENA,
                 QZSS_L1CA_ENA,
                 QZSS_L2C_ENA,
