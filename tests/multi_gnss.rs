@@ -205,4 +205,21 @@ fn esbc_solves_qzss_on_the_gps_clock() {
     let ((h, v), (h0, v0)) = (h95_v95(&with), h95_v95(&without));
     eprintln!("ESBC with QZSS H95 {h:.3} V95 {v:.3}, without {h0:.3} {v0:.3}");
     assert!(h <= 1.01 * h0 && v <= 1.01 * v0, "with QZSS {h} {v}, without {h0} {v0}");
+    // on two frequencies QZSS pairs L1 C/A with L2C (its `C2L`), with GPS's TGD
+    // and its own learnt group (measured: 1096 rows, mean -0.10 m)
+    let mut opts = ReplayOptions::default();
+    opts.solver.frequencies = coastnav_core::nav::iono_free::Frequencies::Dual;
+    let dual = common::replay_all(&data(obs), &[data(nav)], &opts);
+    let pairs: Vec<f64> = dual
+        .iter()
+        .flat_map(|s| s.outcome.sats.iter())
+        .filter(|r| r.sat.gnss() == Gnss::Qzss && r.unused.is_none() && r.signal == Some("L1CA+L2C"))
+        .filter_map(|r| r.residual_m)
+        .collect();
+    let mean = pairs.iter().sum::<f64>() / pairs.len() as f64;
+    assert!(
+        pairs.len() > 1000 && mean.abs() < 0.3,
+        "{} QZSS pairs, mean {mean}",
+        pairs.len()
+    );
 }

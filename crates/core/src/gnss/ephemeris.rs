@@ -374,7 +374,7 @@ pub fn qzss_store() -> QzssStore {
     super::store::SetStore::new(super::constants::QZSS_PRN_BASE + MAX_QZSS_SVID, 48)
 }
 
-/// QZSS satellite numbers (svId 1-10, PRN 193-202; IS-QZSS-PNT 3.1.1).
+/// QZSS satellite numbers (svId 1-10, PRN 193-202).
 pub const MAX_QZSS_SVID: u8 = 10;
 
 /// QZSS LNAV sets live in a [`super::store::SetStore`] (GPS's own is [`NavStore`]).
@@ -488,7 +488,7 @@ impl NavStore {
                 }
                 Ok(state)
             }
-            // QZSS time is GPS time and its LNAV GPS's (IS-QZSS-PNT 3.1.1, 4.1.2)
+            // QZSS time is GPS time and its LNAV GPS's (IS-QZSS-PNT)
             Gnss::Qzss => Ok(self
                 .qzss
                 .select(super::constants::QZSS_PRN_BASE + sat.prn(), t_rx)?

@@ -124,6 +124,12 @@ impl Signal {
         }
     }
 
+    /// Whether satellites of `gnss` transmit this signal: its own system's, and
+    /// GPS's L1 C/A, L2C and L5 on QZSS (IS-QZSS-PNT).
+    pub fn of_satellites_of(self, gnss: Gnss) -> bool {
+        self.gnss() == gnss || (gnss == Gnss::Qzss && matches!(self, Signal::GpsL1ca | Signal::GpsL2c | Signal::GpsL5))
+    }
+
     pub fn gnss(self) -> Gnss {
         match self {
             Signal::GalE1 | Signal::GalE5a | Signal::GalE5b => Gnss::Galileo,
@@ -139,10 +145,11 @@ impl Signal {
     /// ublox.c reads them alike).
     pub fn from_ubx(gnss: Gnss, sig_id: u8) -> Option<Signal> {
         Some(match (gnss, sig_id) {
-            // QZSS L1 C/A is GPS's signal (IS-QZSS-PNT 5.2)
+            // QZSS's L1 C/A, L2C and L5 are GPS's signals (IS-QZSS-PNT; u-blox
+            // QZSS sigId 0 L1C/A, 4/5 L2 CM/CL, 8/9 L5 I/Q)
             (Gnss::Gps | Gnss::Qzss, 0) => Signal::GpsL1ca,
-            (Gnss::Gps, 3 | 4) => Signal::GpsL2c,
-            (Gnss::Gps, 6 | 7) => Signal::GpsL5,
+            (Gnss::Gps, 3 | 4) | (Gnss::Qzss, 4 | 5) => Signal::GpsL2c,
+            (Gnss::Gps, 6 | 7) | (Gnss::Qzss, 8 | 9) => Signal::GpsL5,
             (Gnss::Galileo, 0 | 1) => Signal::GalE1,
             (Gnss::Galileo, 3 | 4) => Signal::GalE5a,
             (Gnss::Galileo, 5 | 6) => Signal::GalE5b,
@@ -164,6 +171,7 @@ impl Signal {
     pub fn second_preference(gnss: Gnss) -> &'static [Signal] {
         match gnss {
             Gnss::Gps => &[Signal::GpsL2p, Signal::GpsL2c, Signal::GpsL5],
+            Gnss::Qzss => &[Signal::GpsL2c, Signal::GpsL5],
             Gnss::Galileo => &[Signal::GalE5b, Signal::GalE5a],
             Gnss::Beidou => &[Signal::BdsB3i, Signal::BdsB2i],
             _ => &[],
@@ -241,7 +249,10 @@ mod tests {
     fn ubx_signal_ids() {
         assert_eq!(Signal::from_ubx(Gnss::Gps, 4), Some(Signal::GpsL2c));
         assert_eq!(Signal::from_ubx(Gnss::Qzss, 0), Some(Signal::GpsL1ca));
-        assert_eq!(Signal::from_ubx(Gnss::Qzss, 4), None); // L2C: QZSS stays on L1 C/A
+        assert_eq!(Signal::from_ubx(Gnss::Qzss, 5), Some(Signal::GpsL2c));
+        assert_eq!(Signal::from_ubx(Gnss::Qzss, 9), Some(Signal::GpsL5));
+        assert_eq!(Signal::from_ubx(Gnss::Qzss, 1), None); // L1S
+        assert!(Signal::GpsL2c.of_satellites_of(Gnss::Qzss) && !Signal::GpsL2p.of_satellites_of(Gnss::Qzss));
         assert_eq!(Signal::from_ubx(Gnss::Gps, 7), Some(Signal::GpsL5));
         assert_eq!(Signal::from_ubx(Gnss::Galileo, 1), Some(Signal::GalE1));
         assert_eq!(Signal::from_ubx(Gnss::Galileo, 3), Some(Signal::GalE5a));

@@ -8,7 +8,7 @@ use arrayvec::ArrayVec;
 use crate::gnss::constants::C_MPS;
 use crate::gnss::ephemeris::{EphemerisIssue, NavStore};
 use crate::gnss::galileo::GalNavSource;
-use crate::gnss::sat_id::Gnss;
+use crate::gnss::sat_id::{Gnss, SatId};
 use crate::gnss::signal::{Pair, Signal};
 use crate::gnss::time::GpsTime;
 use crate::nav::measurement::{prepare, Prepared, Unused};
@@ -33,13 +33,14 @@ pub enum Frequencies {
 /// inter-signal corrections) is not corrected: no DCB file, as RTKLIB does
 /// without one. Galileo (the I/NAV set, clock of E1/E5b): the E1 clock is that
 /// less BGD(E1,E5b); E1/E5a's is the E1 clock plus BGD(E1,E5a) (OS SIS ICD 5.1.5),
-/// both BGDs being in I/NAV word 5. BeiDou: the D1/D2 clock is B3I's, each other
+/// both BGDs being in I/NAV word 5. QZSS as GPS (its LNAV's TGD). BeiDou: the D1/D2 clock is B3I's, each other
 /// signal's is it less its group delay (B1I TGD1, B2I TGD2: BDS-SIS-ICD-B1I-3.0
 /// 5.2.4.10), so the pair's is `clock - a1 TGD1 - a2 TGD2` (TGD of B3I: zero) and
 /// the B1I clock, `clock - TGD1`, needs `a2 (TGD1 - TGD2)` added, a2 = 1 - a1
 /// (RTKLIB's pntpos.c forms B1I/B2I alike).
-fn clock_offset_s(pair: &Pair, prn: u8, t_rx: &GpsTime, nav: &NavStore) -> Result<f64, Unused> {
-    Ok(match pair.second.gnss() {
+fn clock_offset_s(pair: &Pair, sat: SatId, t_rx: &GpsTime, nav: &NavStore) -> Result<f64, Unused> {
+    let prn = sat.prn();
+    Ok(match sat.gnss() {
         Gnss::Galileo => {
             let e = nav
                 .galileo
@@ -57,6 +58,13 @@ fn clock_offset_s(pair: &Pair, prn: u8, t_rx: &GpsTime, nav: &NavStore) -> Resul
                 _ => 0.0,
             };
             pair.coefficients().1 * (e.tgd1_s - tgd_second_s)
+        }
+        // QZSS's LNAV clock and TGD are GPS's (IS-QZSS-PNT)
+        Gnss::Qzss => {
+            nav.qzss
+                .select(crate::gnss::constants::QZSS_PRN_BASE + prn, t_rx)
+                .map_err(Unused::Ephemeris)?
+                .tgd_s
         }
         _ => nav.select(prn, t_rx).map_err(Unused::Ephemeris)?.tgd_s,
     })
@@ -84,7 +92,7 @@ pub fn combine(s: &SatObs) -> Option<(SatObs, Combined)> {
         Some(p1) if second.signal == Signal::GpsL2p => (Signal::GpsL1p, p1),
         _ => (s.signal, s.pseudorange_m),
     };
-    let pair = Pair::new(first, second.signal).filter(|p| p.second.gnss() == s.sat.gnss())?;
+    let pair = Pair::new(first, second.signal).filter(|p| p.second.of_satellites_of(s.sat.gnss()))?;
     if !(first_code_m.is_finite() && second.pseudorange_m.is_finite()) {
         return None;
     }
@@ -166,7 +174,7 @@ fn second_healthy(prn: u8, second: Signal, t: &GpsTime, nav: &NavStore) -> bool 
 /// [`prepare`] for a combined observation: the pair's clock, its C/N0 and sigma.
 pub fn prepare_combined(obs: &SatObs, c: &Combined, t_rx: &GpsTime, nav: &NavStore) -> Result<Prepared, Unused> {
     let mut p = prepare(obs, t_rx, nav)?;
-    p.state.clock_s += clock_offset_s(&c.pair, obs.sat.prn(), t_rx, nav)?;
+    p.state.clock_s += clock_offset_s(&c.pair, obs.sat, t_rx, nav)?;
     p.cno_dbhz = c.cno_dbhz;
     p.pr_sigma_m = c.pr_sigma_m;
     p.iono_free = Some(c.pair);

@@ -45,7 +45,7 @@ pub const CLOCK: usize = 3;
 pub const ISB_PRIOR_INFO: f64 = 1e-6;
 
 /// Index of `gnss`'s inter-system bias in the unknowns; None for the systems on
-/// GPS's clock (GPS; QZSS, whose time is GPS time: IS-QZSS-PNT 3.1.1, and which
+/// GPS's clock (GPS; QZSS, whose time is GPS time (IS-QZSS-PNT), and which
 /// RTKLIB solves on GPS's clock too).
 pub const fn isb_index(gnss: Gnss) -> Option<usize> {
     let mut k = 0;
