@@ -167,6 +167,15 @@ fn a_constellation_prior_above_the_budget_needs_another_system() {
     assert!(alone(r#"["gps", "galileo"]"#, "p_const = 1e-6\n").is_ok());
 }
 
+/// The residuals of the QZSS rows used, of one signal (or pair) when named.
+fn qzss_residuals(sols: &[Solution], signal: Option<&str>) -> Vec<f64> {
+    sols.iter()
+        .flat_map(|s| s.outcome.sats.iter())
+        .filter(|r| r.sat.gnss() == Gnss::Qzss && r.unused.is_none() && (signal.is_none() || r.signal == signal))
+        .filter_map(|r| r.residual_m)
+        .collect()
+}
+
 /// QZSS on GPS's clock: ESBC (55 deg N) sees J01-J03 low in the east for part of
 /// the day. Their L1 C/A sat 0.9 m from GPS's (the mean residual with GPS's clock
 /// alone); learnt as a signal group, the mean is near zero and the day's fix as
@@ -181,12 +190,7 @@ fn esbc_solves_qzss_on_the_gps_clock() {
     };
     let with = day(GnssSet::of(&[Gnss::Gps, Gnss::Galileo, Gnss::Beidou, Gnss::Qzss]));
     let without = day(GnssSet::of(&[Gnss::Gps, Gnss::Galileo, Gnss::Beidou]));
-    let residuals: Vec<f64> = with
-        .iter()
-        .flat_map(|s| s.outcome.sats.iter())
-        .filter(|r| r.sat.gnss() == Gnss::Qzss && r.unused.is_none())
-        .filter_map(|r| r.residual_m)
-        .collect();
+    let residuals = qzss_residuals(&with, None);
     let mean = residuals.iter().sum::<f64>() / residuals.len() as f64;
     assert!(
         residuals.len() > 1000 && mean.abs() < 0.3,
@@ -210,12 +214,7 @@ fn esbc_solves_qzss_on_the_gps_clock() {
     let mut opts = ReplayOptions::default();
     opts.solver.frequencies = coastnav_core::nav::iono_free::Frequencies::Dual;
     let dual = common::replay_all(&data(obs), &[data(nav)], &opts);
-    let pairs: Vec<f64> = dual
-        .iter()
-        .flat_map(|s| s.outcome.sats.iter())
-        .filter(|r| r.sat.gnss() == Gnss::Qzss && r.unused.is_none() && r.signal == Some("L1CA+L2C"))
-        .filter_map(|r| r.residual_m)
-        .collect();
+    let pairs = qzss_residuals(&dual, Some("L1CA+L2C"));
     let mean = pairs.iter().sum::<f64>() / pairs.len() as f64;
     assert!(
         pairs.len() > 1000 && mean.abs() < 0.3,

@@ -136,15 +136,6 @@ const SECOND_CODES_GAL: [(&str, Signal); 6] = [
 /// BeiDou: B3I, then B2I (RINEX 3.05 table 5: `6I`, `7I`, the open-service I
 /// components the D1/D2 messages and their group delays are for).
 const SECOND_CODES_BDS: [(&str, Signal); 2] = [("6I", Signal::BdsB3i), ("7I", Signal::BdsB2i)];
-/// QZSS: L2C (L, X, S), then L5 (Q, X, I), GPS's signals (RINEX 3.05 table 7).
-const SECOND_CODES_QZSS: [(&str, Signal); 6] = [
-    ("2L", Signal::GpsL2c),
-    ("2X", Signal::GpsL2c),
-    ("2S", Signal::GpsL2c),
-    ("5Q", Signal::GpsL5),
-    ("5X", Signal::GpsL5),
-    ("5I", Signal::GpsL5),
-];
 const SECOND_CODES_V2: [(&str, Signal); 3] = [("P2", Signal::GpsL2p), ("C2", Signal::GpsL2c), ("C5", Signal::GpsL5)];
 const MAX_SECOND_CODES: usize = SECOND_CODES_GPS.len();
 
@@ -154,7 +145,8 @@ fn second_codes(gnss: Gnss, major: u32) -> &'static [(&'static str, Signal)] {
         (2, _) => &SECOND_CODES_V2,
         (_, Gnss::Galileo) => &SECOND_CODES_GAL,
         (_, Gnss::Beidou) => &SECOND_CODES_BDS,
-        (_, Gnss::Qzss) => &SECOND_CODES_QZSS,
+        // QZSS: GPS's L2C and L5 codes (RINEX 3.05 table 7; it has no P(Y))
+        (_, Gnss::Qzss) => &SECOND_CODES_GPS[2..],
         _ => &SECOND_CODES_GPS,
     }
 }
