@@ -489,12 +489,14 @@ impl NavStore {
                 Ok(state)
             }
             // QZSS time is GPS time and its LNAV GPS's (IS-QZSS-PNT)
-            Gnss::Qzss => Ok(self
-                .qzss
-                .select(super::constants::QZSS_PRN_BASE + sat.prn(), t_rx)?
-                .state_at_transmit(t_rx, pr_m)),
+            Gnss::Qzss => Ok(self.qzss_set(sat.prn(), t_rx)?.state_at_transmit(t_rx, pr_m)),
             _ => Err(EphemerisIssue::NoEphemeris),
         }
+    }
+
+    /// The QZSS set of satellite `svid` (1-10; stored as PRN 193-202) for `t`.
+    pub fn qzss_set(&self, svid: u8, t: &GpsTime) -> Result<&GpsEphemeris, EphemerisIssue> {
+        self.qzss.select(super::constants::QZSS_PRN_BASE + svid, t)
     }
 
     /// Ephemerides [`NavStore::insert`] refused (PRN or a value out of range).

@@ -33,8 +33,8 @@ pub enum Frequencies {
 /// inter-signal corrections) is not corrected: no DCB file, as RTKLIB does
 /// without one. Galileo (the I/NAV set, clock of E1/E5b): the E1 clock is that
 /// less BGD(E1,E5b); E1/E5a's is the E1 clock plus BGD(E1,E5a) (OS SIS ICD 5.1.5),
-/// both BGDs being in I/NAV word 5. QZSS as GPS (its LNAV's TGD). BeiDou: the D1/D2 clock is B3I's, each other
-/// signal's is it less its group delay (B1I TGD1, B2I TGD2: BDS-SIS-ICD-B1I-3.0
+/// both BGDs being in I/NAV word 5. QZSS as GPS (its LNAV's TGD). BeiDou: the
+/// D1/D2 clock is B3I's, each other signal's is it less its group delay (B1I TGD1, B2I TGD2: BDS-SIS-ICD-B1I-3.0
 /// 5.2.4.10), so the pair's is `clock - a1 TGD1 - a2 TGD2` (TGD of B3I: zero) and
 /// the B1I clock, `clock - TGD1`, needs `a2 (TGD1 - TGD2)` added, a2 = 1 - a1
 /// (RTKLIB's pntpos.c forms B1I/B2I alike).
@@ -60,12 +60,7 @@ fn clock_offset_s(pair: &Pair, sat: SatId, t_rx: &GpsTime, nav: &NavStore) -> Re
             pair.coefficients().1 * (e.tgd1_s - tgd_second_s)
         }
         // QZSS's LNAV clock and TGD are GPS's (IS-QZSS-PNT)
-        Gnss::Qzss => {
-            nav.qzss
-                .select(crate::gnss::constants::QZSS_PRN_BASE + prn, t_rx)
-                .map_err(Unused::Ephemeris)?
-                .tgd_s
-        }
+        Gnss::Qzss => nav.qzss_set(prn, t_rx).map_err(Unused::Ephemeris)?.tgd_s,
         _ => nav.select(prn, t_rx).map_err(Unused::Ephemeris)?.tgd_s,
     })
 }
