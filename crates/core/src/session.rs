@@ -73,7 +73,10 @@ impl Session {
     pub fn push_into(&mut self, ev: IngestEvent, out: &mut Vec<Solution>) {
         match ev {
             IngestEvent::Observations(obs) => {
-                out.extend(self.pending.take());
+                // `take` on a None still moves the whole (~15 kB) Solution slot
+                if self.pending.is_some() {
+                    out.extend(self.pending.take());
+                }
                 self.expect_receiver_fix = std::mem::take(&mut self.fix_followed_epoch);
                 let outcome = self.engine.step(&obs, &self.nav);
                 self.epochs += 1;
