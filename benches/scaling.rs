@@ -31,7 +31,7 @@ fn data(rel: &str) -> PathBuf {
 
 fn esbc() -> (Vec<EpochObs>, NavStore) {
     let obs = data("nav-solutions_data/ESBC00DNK_R_20201770000_01D_30S_MO.crx.gz");
-    let epochs = ObsReader::open(&obs).unwrap().map(Result::unwrap).collect();
+    let epochs = ObsReader::open(&obs).unwrap().map(|e| *e.unwrap()).collect();
     let nav = read_nav(&data("nav-solutions_data/ESBC00DNK_R_20201770000_01D_MN.rnx.gz")).unwrap();
     let mut store = NavStore::new();
     nav.load_into(&mut store);

@@ -39,7 +39,8 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 /// The ZIMM day's epochs and its broadcast ephemerides.
-fn zimm() -> (Vec<coastnav_core::obs::EpochObs>, NavStore) {
+/// (Boxed, as the reader hands them out.)
+fn zimm() -> (Vec<Box<coastnav_core::obs::EpochObs>>, NavStore) {
     let epochs = ObsReader::open(&common::data("goGPS_MATLAB/zimm0010.21o.gz"))
         .unwrap()
         .map(Result::unwrap)
@@ -105,7 +106,7 @@ fn session_push_into_does_not_allocate() {
     let (epochs, store) = zimm();
     let mut session = Session::new(Engine::default(), store);
     let mut out = Vec::with_capacity(2);
-    let mut events = epochs.into_iter().map(|o| IngestEvent::Observations(Box::new(o)));
+    let mut events = epochs.into_iter().map(|o| IngestEvent::Observations(o));
     for ev in events.by_ref().take(10) {
         session.push_into(ev, &mut out);
         out.clear();

@@ -23,7 +23,11 @@ fn data(rel: &str) -> PathBuf {
 
 fn read_all(path: &Path) -> (Vec<EpochObs>, ObsReader) {
     let mut r = ObsReader::open(path).unwrap_or_else(|e| panic!("{e}"));
-    let epochs: Vec<EpochObs> = r.by_ref().collect::<Result<_, _>>().unwrap_or_else(|e| panic!("{e}"));
+    let epochs: Vec<EpochObs> = r
+        .by_ref()
+        .map(|e| e.map(|b| *b))
+        .collect::<Result<_, _>>()
+        .unwrap_or_else(|e| panic!("{e}"));
     (epochs, r)
 }
 
@@ -273,6 +277,7 @@ fn crinex1_snippet_equals_the_plain_file() {
 
     let from_crx: Vec<EpochObs> = obs_from_bytes(CRX_0759_HEAD.as_bytes().to_vec())
         .unwrap()
+        .map(|e| e.map(|b| *b))
         .collect::<Result<_, _>>()
         .unwrap();
     let (plain_epochs, _) = read_all(&data("rtklib/rinex/07590920.05o"));
@@ -447,13 +452,13 @@ fn garbage_lines_are_skipped_and_counted() {
         &plain[second..]
     );
     let mut r = obs_from_bytes(dirty.into_bytes()).unwrap();
-    let epochs: Vec<EpochObs> = r.by_ref().collect::<Result<_, _>>().unwrap();
+    let epochs: Vec<EpochObs> = r.by_ref().map(|e| e.map(|b| *b)).collect::<Result<_, _>>().unwrap();
     assert_eq!(epochs, clean);
     assert_eq!(r.skipped().skipped_lines, 2);
     // A corrupted number inside the second epoch drops that epoch only.
     let bad = plain.replacen("24795930.671", "2479x930.671", 1);
     let mut r = obs_from_bytes(bad.into_bytes()).unwrap();
-    let epochs: Vec<EpochObs> = r.by_ref().collect::<Result<_, _>>().unwrap();
+    let epochs: Vec<EpochObs> = r.by_ref().map(|e| e.map(|b| *b)).collect::<Result<_, _>>().unwrap();
     assert_eq!(epochs.len(), 119);
     assert_eq!(r.skipped().malformed_epochs, 1);
     assert_eq!(
@@ -472,7 +477,7 @@ fn check_truncations(full: &[u8], reference: &[EpochObs], step: usize) {
         let mut got = Vec::new();
         for item in r {
             match item {
-                Ok(e) => got.push(e),
+                Ok(e) => got.push(*e),
                 Err(_) => break,
             }
         }

@@ -33,7 +33,7 @@ fuzz_target!(|data: &[u8]| {
     let mut solutions = Vec::new();
     for epoch in reader.take(2_000) {
         let Ok(epoch) = epoch else { break };
-        session.push_into(IngestEvent::Observations(Box::new(epoch)), &mut solutions);
+        session.push_into(IngestEvent::Observations(epoch), &mut solutions);
         for s in solutions.drain(..) {
             let _ = schema::to_string(&s.outcome, s.leap_s, None);
         }

@@ -163,10 +163,9 @@ impl Replay {
     fn next_event(&mut self) -> Option<Result<IngestEvent, ReplayError>> {
         match &mut self.input {
             Input::Ubx(u) => u.next().map(|r| r.map_err(ReplayError::from)),
-            Input::Rinex(r) => r.next().map(|r| {
-                r.map(|o| IngestEvent::Observations(Box::new(o)))
-                    .map_err(ReplayError::from)
-            }),
+            Input::Rinex(r) => r
+                .next()
+                .map(|r| r.map(IngestEvent::Observations).map_err(ReplayError::from)),
         }
     }
 

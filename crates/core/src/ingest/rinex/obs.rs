@@ -206,7 +206,8 @@ struct EpochLine {
 /// (no heap allocation per epoch).
 #[allow(clippy::large_enum_variant)]
 enum Step {
-    Epoch(EpochObs),
+    /// Boxed where it is built: the epoch (~8.5 kB) then moves as a pointer.
+    Epoch(Box<EpochObs>),
     Skipped,
     End,
 }
@@ -305,7 +306,7 @@ impl ObsReader {
             }
             6 => {
                 self.skipped.cycle_slip_records += 1;
-                self.satellite_records(&epoch, false).map(|_| Step::Skipped)
+                self.satellite_records(&epoch, None).map(|_| Step::Skipped)
             }
             f => Ok(self.malformed(&format!("epoch flag {f}"))),
         }
@@ -345,49 +346,50 @@ impl ObsReader {
         let Some(time) = epoch.time else {
             return Ok(self.malformed("observation epoch without a date"));
         };
-        match self.satellite_records(epoch, true)? {
-            Ok(sats) => Ok(Step::Epoch(EpochObs {
-                time: time.add_s(self.time_offset_s),
-                leap_s: self.header.leap_s,
-                clock_reset: false,
-                sats,
-            })),
+        let mut obs = Box::new(EpochObs {
+            time: time.add_s(self.time_offset_s),
+            leap_s: self.header.leap_s,
+            clock_reset: false,
+            sats: ArrayVec::new(),
+        });
+        match self.satellite_records(epoch, Some(&mut obs.sats))? {
+            Ok(()) => Ok(Step::Epoch(obs)),
             Err(reason) => Ok(self.malformed(&reason)),
         }
     }
 
-    /// Read the satellite list and the satellite records of an epoch. The outer `Result` is a
-    /// fatal error (EOF inside the epoch); the inner one a malformed epoch, after which the
-    /// reader is positioned at the next epoch line.
+    /// Read the satellite list and the satellite records of an epoch into `keep` (None:
+    /// read past them). The outer `Result` is a fatal error (EOF inside the epoch); the
+    /// inner one a malformed epoch, after which the reader is positioned at the next
+    /// epoch line.
     fn satellite_records(
         &mut self,
         epoch: &EpochLine,
-        keep: bool,
-    ) -> Result<Result<ArrayVec<SatObs, MAX_SV>, String>, RinexError> {
+        mut keep: Option<&mut ArrayVec<SatObs, MAX_SV>>,
+    ) -> Result<Result<(), String>, RinexError> {
         let v3 = self.v3();
         if !v3 {
             if let Err(reason) = self.read_sat_ids(epoch.count)? {
                 return Ok(Err(reason));
             }
         }
-        let mut sats = ArrayVec::new();
         let mut problem = None;
         for i in 0..epoch.count {
             if !self.read_sat_record()? {
                 return Ok(Err("epoch has fewer satellite records than announced".into()));
             }
-            if !keep || problem.is_some() {
+            let Some(sats) = keep.as_deref_mut().filter(|_| problem.is_none()) else {
                 continue;
-            }
+            };
             let id = if v3 { self.record_id } else { self.sat_ids[i] };
-            if let Err(reason) = self.select(id, &mut sats) {
+            if let Err(reason) = self.select(id, sats) {
                 problem = Some(format!("line {}: {reason}", self.lines.line_no()));
             }
         }
         if self.lines.unterminated() {
             return Err(self.truncated("the file ends inside this line"));
         }
-        Ok(problem.map_or(Ok(sats), Err))
+        Ok(problem.map_or(Ok(()), Err))
     }
 
     /// RINEX 2 satellite ids of the epoch into `self.sat_ids`, from the epoch line and its
@@ -532,7 +534,7 @@ impl ObsReader {
 }
 
 impl Iterator for ObsReader {
-    type Item = Result<EpochObs, RinexError>;
+    type Item = Result<Box<EpochObs>, RinexError>;
 
     fn next(&mut self) -> Option<Self::Item> {
         while !self.done {
