@@ -12,7 +12,7 @@ use crate::gnss::ephemeris::NavStore;
 use crate::gnss::sat_id::SatId;
 use crate::gnss::signal::Signal;
 use crate::gnss::time::GpsTime;
-use crate::integrity::raim::{raim, Integrity, RaimTables, Suspect};
+use crate::integrity::raim::{snapshot_chi_square, ChiSquare, Integrity, RaimTables, Suspect};
 use crate::nav::clock::ClockModel;
 use crate::nav::filter::{ClockFilter, ClockState, DriftMeasurement, FilterConfig, Prediction, MS_M};
 use crate::nav::iono_free::{self, Combined, Frequencies};
@@ -160,6 +160,10 @@ struct Solved {
     checked: Result<Checked, NoFix>,
     clock: Option<ClockReport>,
     side: Option<SideIntegrity>,
+    /// The satellites' own (snapshot) test of the epoch: what the noise scale learns
+    /// from, for the clock row's variance is the deflated, conservative one and
+    /// would pull the scale down.
+    snapshot_test: Option<ChiSquare>,
     /// The velocity, when the solve needed it already (the filter's drift).
     velocity: Option<Result<VelocityFix, NoVelocity>>,
 }
@@ -271,6 +275,7 @@ impl Engine {
                 });
                 Solved {
                     mode: Mode::Snapshot,
+                    snapshot_test: checked.as_ref().ok().and_then(|c| c.integrity.chi_square()),
                     checked,
                     clock: None,
                     side,
@@ -308,20 +313,11 @@ impl Engine {
             self.iono_known = known;
             self.noise = NoiseScale::new(self.cfg.model.learning);
         }
-        // a fix that passed its test tells the scale of the nominal errors: the
-        // satellites' own (snapshot) test, for the clock row's variance is the
-        // deflated, conservative one and would pull the scale down
-        let snapshot_test = match (&solved.side, solved.mode) {
-            (Some(side), _) => Some(&side.integrity),
-            (None, Mode::Snapshot) => Some(&integrity),
-            (None, Mode::ClockAided) => None,
-        };
-        if let Some(Integrity::Available(r)) = snapshot_test {
-            if !r.fault_detected {
-                self.noise.learn(&obs.time, r.statistic, r.dof);
-                if let Ok(f) = &fix {
-                    self.learn_signal_biases(f, &prepared, &learning, &obs.time, nav);
-                }
+        // a fix that passed its (snapshot) test tells the scale of the nominal errors
+        if let Some(t) = solved.snapshot_test.filter(|t| !t.fault_detected) {
+            self.noise.learn(&obs.time, t.statistic, t.dof);
+            if let Ok(f) = &fix {
+                self.learn_signal_biases(f, &prepared, &learning, &obs.time, nav);
             }
         }
         let scale = self.noise.scale();
@@ -491,28 +487,29 @@ impl Engine {
         detect_and_exclude(fix, prior, &mut self.raim, &self.cfg)
     }
 
-    /// The snapshot receiver's view of the clock-aided epoch: its fix without the
-    /// prior, tested (and excluded) alike. Unless someone reads it
-    /// (`snapshot_beside`), its chi-square test alone: what the noise scale learns
-    /// from, without the exclusions and protection levels nobody would see.
-    fn snapshot_side(&mut self, aided: &WlsFix) -> SideIntegrity {
-        match aided.refit(|_| true, None, self.cfg.wls()) {
-            Ok(f) if self.cfg.raim.snapshot_beside => {
+    /// The snapshot receiver's view of the clock-aided epoch and its test. When
+    /// someone reads it (`snapshot_beside`): its fix without the prior, tested (and
+    /// excluded) alike. Otherwise its chi-square test alone, what the noise scale
+    /// learns from, without the fix, exclusions and protection levels nobody would see.
+    fn snapshot_side(&mut self, aided: &WlsFix) -> (Option<SideIntegrity>, Option<ChiSquare>) {
+        if !self.cfg.raim.snapshot_beside {
+            return (None, snapshot_chi_square(aided, &mut self.raim));
+        }
+        let side = match aided.refit(|_| true, None, self.cfg.wls()) {
+            Ok(f) => {
                 let c = self.check(f, None);
                 SideIntegrity {
                     integrity: c.integrity,
                     excluded: c.excluded,
                 }
             }
-            Ok(f) => SideIntegrity {
-                integrity: raim(&f, None, &mut self.raim),
-                excluded: Excluded::new(),
-            },
             Err(_) => SideIntegrity {
                 integrity: Integrity::Unavailable("no snapshot fix"),
                 excluded: Excluded::new(),
             },
-        }
+        };
+        let test = side.integrity.chi_square();
+        (Some(side), test)
     }
 
     /// The epoch with the filter: jumps and anomalies first, then the fix with the
@@ -588,11 +585,15 @@ impl Engine {
                 return self.restart_clock(&pred, prepared, obs, nav, rejected);
             }
         }
-        let side = fix.as_ref().ok().map(|f| self.snapshot_side(f));
+        let (side, snapshot_test) = match &fix {
+            Ok(f) => self.snapshot_side(f),
+            Err(_) => (None, None),
+        };
         let checked = fix.map(|f| self.check(f, Some(&prior)));
         if matches!(&checked, Ok(c) if !c.clock_used) {
             let mut solved = self.restart_from(&pred, checked, obs);
             solved.side = side;
+            solved.snapshot_test = snapshot_test;
             return solved;
         }
         let velocity = self.velocity(checked.as_ref().ok().map(|c| &c.fix), prepared, obs, Some(&pred));
@@ -616,6 +617,7 @@ impl Engine {
             checked,
             clock: Some(report),
             side,
+            snapshot_test,
             velocity: Some(velocity),
         }
     }
@@ -658,6 +660,7 @@ impl Engine {
         };
         Solved {
             mode: Mode::Snapshot,
+            snapshot_test: checked.as_ref().ok().and_then(|c| c.integrity.chi_square()),
             checked,
             clock: Some(report),
             side: None,

@@ -245,16 +245,90 @@ impl Raim {
     }
 }
 
+/// The chi-square test of a fix's residuals alone: what the noise scale learns from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChiSquare {
+    pub statistic: f64,
+    pub dof: usize,
+    pub fault_detected: bool,
+}
+
+impl Integrity {
+    /// The test this integrity was judged on, when there was one.
+    pub fn chi_square(&self) -> Option<ChiSquare> {
+        match self {
+            Integrity::Available(r) => Some(ChiSquare {
+                statistic: r.statistic,
+                dof: r.dof,
+                fault_detected: r.fault_detected,
+            }),
+            Integrity::Unavailable(_) => None,
+        }
+    }
+}
+
 /// RAIM over the fix's rows (and the clock prior, snapshot position model only).
 /// The test weighs the rows by their accuracy sigmas (the nominal errors it must
 /// not alarm on, and the estimate's own weights); the fault-free part of the
 /// protection levels is the fix's bounding (integrity) covariance.
 pub fn raim(fix: &WlsFix, prior: Option<&Prior>, tables: &mut RaimTables) -> Integrity {
-    let cfg = tables.cfg;
     let clock_row = prior.filter(|p| p.rows == 1);
+    let t = match test(fix, clock_row, tables) {
+        Ok(t) => t,
+        Err(why) => return Integrity::Unavailable(why),
+    };
+    let k_md = tables.k_md;
+    // the fault-free error of the estimate, bounded: the integrity sandwich
+    let cov_en: Matrix2<f64> = fix.cov_int_enu.fixed_view::<2, 2>(0, 0).into_owned();
+    let sigma_major = cov_en.symmetric_eigenvalues().max().max(0.0).sqrt();
+    let sigma_up = fix.cov_int_enu[(2, 2)].max(0.0).sqrt();
+    let fault_detected = t.statistic > t.threshold;
+    Integrity::Available(Raim {
+        clock_aided: clock_row.is_some(),
+        rows: t.rows,
+        dof: t.dof,
+        statistic: t.statistic,
+        threshold: t.threshold,
+        fault_detected,
+        suspect: fault_detected.then(|| t.worst.map(|w| w.1)).flatten(),
+        hpl_m: t.hslope * t.threshold.sqrt() + k_md * sigma_major,
+        vpl_m: t.vslope * t.threshold.sqrt() + k_md * sigma_up,
+        limits: tables.cfg.limits(),
+        protection: Protection::Wraim,
+        emt_m: None,
+        sigma_acc_up_m: None,
+    })
+}
+
+/// The snapshot receiver's test of a clock-aided epoch: the aided fix's rows and
+/// residuals without the clock row. The post-fit residuals of a linear fit do not
+/// depend on where it is linearised, so this is the test of the snapshot fix
+/// itself, without solving it (nor its covariances, which only its protection
+/// levels would need).
+pub fn snapshot_chi_square(aided: &WlsFix, tables: &mut RaimTables) -> Option<ChiSquare> {
+    test(aided, None, tables).ok().map(|t| ChiSquare {
+        statistic: t.statistic,
+        dof: t.dof,
+        fault_detected: t.statistic > t.threshold,
+    })
+}
+
+/// The chi-square test of [`raim`] and the slopes of its protection levels.
+struct Test {
+    rows: usize,
+    dof: usize,
+    statistic: f64,
+    threshold: f64,
+    vslope: f64,
+    hslope: f64,
+    /// The largest normalised residual and whose it is.
+    worst: Option<(f64, Suspect)>,
+}
+
+fn test(fix: &WlsFix, clock_row: Option<&Prior>, tables: &mut RaimTables) -> Result<Test, &'static str> {
     let rows = fix.rows.len() + usize::from(clock_row.is_some());
     let Some(dof) = rows.checked_sub(unknowns(&fix.rows)).filter(|d| *d >= 1) else {
-        return Integrity::Unavailable("no redundancy: fewer than five rows");
+        return Err("no redundancy: fewer than five rows");
     };
     let test_rows = || {
         let sats = fix.rows.iter().zip(&fix.residuals_m).map(|(r, v)| TestRow {
@@ -278,7 +352,7 @@ pub fn raim(fix: &WlsFix, prior: Option<&Prior>, tables: &mut RaimTables) -> Int
         b += t.g * (w * t.resid_m);
     }
     let Some(cov) = n.try_inverse() else {
-        return Integrity::Unavailable("singular geometry");
+        return Err("singular geometry");
     };
     // the accuracy-weighted solution is this far from the fix
     let dx = cov * b;
@@ -302,29 +376,16 @@ pub fn raim(fix: &WlsFix, prior: Option<&Prior>, tables: &mut RaimTables) -> Int
         }
     }
     if !stat.is_finite() {
-        return Integrity::Unavailable("non-finite residuals");
+        return Err("non-finite residuals");
     }
-    let threshold = tables.threshold(dof);
-    let k_md = tables.k_md;
-    // the fault-free error of the estimate, bounded: the integrity sandwich
-    let cov_en: Matrix2<f64> = fix.cov_int_enu.fixed_view::<2, 2>(0, 0).into_owned();
-    let sigma_major = cov_en.symmetric_eigenvalues().max().max(0.0).sqrt();
-    let sigma_up = fix.cov_int_enu[(2, 2)].max(0.0).sqrt();
-    let fault_detected = stat > threshold;
-    Integrity::Available(Raim {
-        clock_aided: clock_row.is_some(),
+    Ok(Test {
         rows,
         dof,
         statistic: stat,
-        threshold,
-        fault_detected,
-        suspect: fault_detected.then(|| worst.map(|w| w.1)).flatten(),
-        hpl_m: hslope * threshold.sqrt() + k_md * sigma_major,
-        vpl_m: vslope * threshold.sqrt() + k_md * sigma_up,
-        limits: cfg.limits(),
-        protection: Protection::Wraim,
-        emt_m: None,
-        sigma_acc_up_m: None,
+        threshold: tables.threshold(dof),
+        vslope,
+        hslope,
+        worst,
     })
 }
 
