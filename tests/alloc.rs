@@ -106,7 +106,7 @@ fn session_push_into_does_not_allocate() {
     let (epochs, store) = zimm();
     let mut session = Session::new(Engine::default(), store);
     let mut out = Vec::with_capacity(2);
-    let mut events = epochs.into_iter().map(|o| IngestEvent::Observations(o));
+    let mut events = epochs.into_iter().map(IngestEvent::Observations);
     for ev in events.by_ref().take(10) {
         session.push_into(ev, &mut out);
         out.clear();
