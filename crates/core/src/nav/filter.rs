@@ -671,8 +671,8 @@ impl ClockFilter {
         let r = d.var_m2ps2 + self.doppler_jitter_var_m2ps2();
         let k = gain(self.weighed(&self.p, &self.p_int), &h, r);
         self.x += k * (d.drift_mps - h.dot(&self.x));
-        self.p = joseph(&self.p, &k, &h, r);
-        self.p_int = joseph(&self.p_int, &k, &h, r);
+        joseph(&mut self.p, &k, &h, r);
+        joseph(&mut self.p_int, &k, &h, r);
     }
 
     /// Update with the epoch's clock-aided fix: each satellite row in turn, scalar
@@ -696,8 +696,8 @@ impl ClockFilter {
             let d = 1.0 + 2.0 * self.error_correlation_s() / dt;
             let (acc, int) = (&pred.prior_p, &pred.prior_p_int);
             let gain = gain(self.weighed(acc, int), &CLOCK_ROW, v.w_m2 * d);
-            self.prior_p = joseph(acc, &gain, &CLOCK_ROW, v.acc_m2 * d);
-            self.prior_p_int = joseph(int, &gain, &CLOCK_ROW, v.int_m2 * d);
+            joseph(&mut self.prior_p, &gain, &CLOCK_ROW, v.acc_m2 * d);
+            joseph(&mut self.prior_p_int, &gain, &CLOCK_ROW, v.int_m2 * d);
         }
         for (row, resid) in fix.rows.iter().zip(&fix.residuals_m) {
             let mut h = State::zeros();
@@ -719,8 +719,8 @@ impl ClockFilter {
             let y = resid + h.dot(&to_fix);
             let k = gain(self.weighed(&p, &p_int), &h, row.sigma_w_m.powi(2) * r_scale);
             x += k * y;
-            p = joseph(&p, &k, &h, row.sigma_acc_m.powi(2) * r_scale);
-            p_int = joseph(&p_int, &k, &h, row.sigma_m.powi(2) * r_scale);
+            joseph(&mut p, &k, &h, row.sigma_acc_m.powi(2) * r_scale);
+            joseph(&mut p_int, &k, &h, row.sigma_m.powi(2) * r_scale);
         }
         self.interval_s = Some(pred.t.diff_s(&self.t.unwrap_or(pred.t)))
             .filter(|d| *d > 0.0)
@@ -855,27 +855,22 @@ fn gain<const N: usize>(p: &SMatrix<f64, N, N>, h: &SVector<f64, N>, r: f64) -> 
 /// for the weights' model, or another model's covariance carried through it),
 /// (I - k h') P (I - k h')' + k r k', as a rank-two update: O(n^2), no matrix
 /// product.
-fn joseph<const N: usize>(
-    p: &SMatrix<f64, N, N>,
-    k: &SVector<f64, N>,
-    h: &SVector<f64, N>,
-    r: f64,
-) -> SMatrix<f64, N, N> {
-    let ph = p * h;
+fn joseph<const N: usize>(p: &mut SMatrix<f64, N, N>, k: &SVector<f64, N>, h: &SVector<f64, N>, r: f64) {
+    let ph = *p * h;
     let s = h.dot(&ph) + r;
-    // one pass over the lower triangle, mirrored: exactly symmetric, and no
-    // temporary matrices (the filter's hottest loop)
-    let term = |i: usize, j: usize| p[(i, j)] - k[i] * ph[j] - ph[i] * k[j] + k[i] * k[j] * s;
-    let mut out = SMatrix::<f64, N, N>::zeros();
+    // one pass over the lower triangle, mirrored: exactly symmetric, and in place
+    // (each new pair is made of the old pair alone): the filter's hottest loop
+    let term = |p: &SMatrix<f64, N, N>, i: usize, j: usize| {
+        p[(i, j)] - k[i] * ph[j] - ph[i] * k[j] + k[i] * k[j] * s
+    };
     for j in 0..N {
-        out[(j, j)] = term(j, j);
+        p[(j, j)] = term(p, j, j);
         for i in j + 1..N {
-            let v = 0.5 * (term(i, j) + term(j, i));
-            out[(i, j)] = v;
-            out[(j, i)] = v;
+            let v = 0.5 * (term(p, i, j) + term(p, j, i));
+            p[(i, j)] = v;
+            p[(j, i)] = v;
         }
     }
-    out
 }
 
 /// The clock variances of the epoch's satellites alone: the scale of the common
