@@ -447,3 +447,83 @@ fn a_tcp_receivers_bytes_pass_through() {
     let (status, log) = d.terminate();
     assert!(status.success(), "{log}");
 }
+
+/// gpsd's `gpsrinex` against coastnav: it builds a RINEX 3 observation file from
+/// the RAW class alone, so each of its observations must be the receiver's own
+/// measurement, here checked against coastnav's decoder on the same bytes.
+#[test]
+fn gpsrinex_writes_the_receivers_measurements_from_our_raw() {
+    use coastnav_core::ingest::rinex::obs::ObsReader;
+    use coastnav_core::ingest::ubx::UbxDecoder;
+    use coastnav_core::obs::IngestEvent;
+
+    const EPOCHS: usize = 60;
+    let gpsrinex = common::require_tool(
+        "gpsrinex_writes_the_receivers_measurements_from_our_raw",
+        "gpsrinex",
+        "gpsd-clients",
+    )
+    .expect("gpsrinex (gpsd-clients) is installed here");
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = common::data_bytes(COLD_START);
+    let ubx = dir.path().join("coldstart.ubx");
+    std::fs::write(&ubx, &bytes).unwrap();
+    let d = replay(&ubx, dir.path(), 1);
+    let rinex = dir.path().join("gpsrinex.obs");
+    let args = [
+        "-n",
+        &EPOCHS.to_string(),
+        "-i",
+        "1",
+        "-f",
+        rinex.to_str().unwrap(),
+        d.gpsd(),
+    ]
+    .map(String::from);
+    output_of(
+        gpsrinex.to_str().unwrap(),
+        &args.each_ref().map(String::as_str),
+        RUN_LIMIT,
+    );
+    let (status, log) = d.wait();
+    assert!(status.success(), "{log}");
+    let written: Vec<_> = ObsReader::open(&rinex)
+        .unwrap_or_else(|e| panic!("gpsrinex's file: {e}"))
+        .map(|e| e.unwrap())
+        .collect();
+    assert_eq!(written.len(), EPOCHS);
+    let mut decoder = UbxDecoder::new();
+    let mut events = Vec::new();
+    decoder.push(&bytes, &mut events);
+    decoder.finish(&mut events);
+    let fed: Vec<_> = events
+        .into_iter()
+        .filter_map(|e| match e {
+            IngestEvent::Observations(o) => Some(o),
+            _ => None,
+        })
+        .collect();
+    let mut compared = 0;
+    for e in &written {
+        let f = fed
+            .iter()
+            .find(|f| f.time.diff_s(&e.time).abs() < 1e-6)
+            .unwrap_or_else(|| panic!("gpsrinex epoch {:?} is not one of the log's", e.time));
+        assert!(!e.sats.is_empty());
+        for s in &e.sats {
+            let r = f
+                .sats
+                .iter()
+                .find(|r| r.sat == s.sat && r.signal == s.signal)
+                .unwrap_or_else(|| panic!("{} {:?}: not in the log's epoch", s.sat, s.signal));
+            // RINEX's three decimals
+            assert!((s.pseudorange_m - r.pseudorange_m).abs() <= 5e-4, "{}", s.sat);
+            if let (Some(a), Some(b)) = (s.carrier_cycles, r.carrier_cycles) {
+                assert!((a - b).abs() <= 5e-4, "{}", s.sat);
+            }
+            compared += 1;
+        }
+    }
+    // the cold start's epochs after the first fixes hold 15-20 GPS and Galileo satellites
+    assert!(compared >= 10 * EPOCHS, "{compared} observations compared");
+}

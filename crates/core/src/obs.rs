@@ -105,6 +105,39 @@ pub struct SatSeen {
     pub cno_dbhz: f64,
 }
 
+/// One measurement of a receiver's raw epoch, as the receiver gave it (u-blox
+/// RXM-RAWX): every system and signal, before the engine chooses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReceiverMeasurement {
+    /// The receiver's own numbering: u-blox gnssId, svId, sigId, freqId (GLONASS
+    /// slot + 7).
+    pub gnss_id: u8,
+    pub sv_id: u8,
+    pub sig_id: u8,
+    pub freq_id: u8,
+    pub pseudorange_m: f64,
+    pub carrier_cycles: f64,
+    pub doppler_hz: f64,
+    pub lock_time_ms: u16,
+    pub cno_dbhz: u8,
+    /// cpStdev, 0.004 cycles * n (the interface description's 4-bit index).
+    pub cp_stdev_index: u8,
+    /// trkStat: bit 0 pseudorange valid, 1 carrier valid, 2 half cycle valid.
+    pub trk_stat: u8,
+}
+
+/// Every measurement of one receiver epoch with its time tag, for clients that
+/// want the receiver's own view (gpsd's RAW class).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReceiverMeasurements {
+    pub week: u16,
+    /// The receiver's time of week, s (GPS time, not yet corrected by the fix).
+    pub rcv_tow_s: f64,
+    /// GPS - UTC, when the receiver says it is valid.
+    pub leap_s: Option<i32>,
+    pub meas: Vec<ReceiverMeasurement>,
+}
+
 /// A receiver epoch without a valid GPS time (a cold start's first seconds, u-blox
 /// RAWX week 0): nothing to solve, only the satellites being tracked.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -135,4 +168,7 @@ pub enum IngestEvent {
     /// An epoch the engine cannot use (no time); reported only, never solved
     /// (boxed as the observations are: 0.8 kB).
     Untimed(Box<UntimedEpoch>),
+    /// All of a timed epoch's measurements, before its `Observations`, when the
+    /// decoder was asked for them ([`crate::ingest::ubx::UbxDecoder::report_measurements`]).
+    Measurements(ReceiverMeasurements),
 }

@@ -125,7 +125,7 @@ impl Session {
                 }
             }
             // no time: nothing to solve (the daemon reports it to gpsd clients)
-            IngestEvent::ReceiverClock(_) | IngestEvent::Untimed(_) => {}
+            IngestEvent::ReceiverClock(_) | IngestEvent::Untimed(_) | IngestEvent::Measurements(_) => {}
         }
     }
 

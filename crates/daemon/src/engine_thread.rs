@@ -11,7 +11,7 @@ use crate::record::{self, SharedRecorder};
 use crate::serve::publisher::Publisher;
 use crate::source::SourceEvent;
 use coastnav_core::ingest::ubx::{UbxCounts, UbxDecoder};
-use coastnav_core::obs::IngestEvent;
+use coastnav_core::obs::{IngestEvent, ReceiverMeasurements};
 use coastnav_core::session::{Session, Solution};
 
 /// How the engine's input ended.
@@ -47,6 +47,9 @@ fn run(
     // the configuration's `snapshot_beside`: on for good; else while a client asks
     let beside_always = session.engine().config().raim.snapshot_beside;
     let mut decoder = UbxDecoder::new();
+    // each epoch's measurements whole, for gpsd's RAW
+    decoder.report_measurements(true);
+    let mut measurements = Measurements::default();
     let mut raw = publisher.raw_tap();
     let mut events = Vec::new();
     // at most two solutions per event: room for them once, not per epoch
@@ -68,7 +71,14 @@ fn run(
                 decoder.push(&bytes, &mut events);
                 // before the epoch they complete, as gpsd's raw hook runs per packet
                 raw.push(&bytes);
-                step(&mut session, &mut events, &mut solutions, publisher, beside_always);
+                step(
+                    &mut session,
+                    &mut events,
+                    &mut solutions,
+                    &mut measurements,
+                    publisher,
+                    beside_always,
+                );
             }
             // gpsd's `activated` is the time it opened the device
             SourceEvent::Up(what) => {
@@ -89,9 +99,17 @@ fn run(
         }
     }
     decoder.finish(&mut events);
-    step(&mut session, &mut events, &mut solutions, publisher, beside_always);
+    step(
+        &mut session,
+        &mut events,
+        &mut solutions,
+        &mut measurements,
+        publisher,
+        beside_always,
+    );
     for sol in session.finish() {
-        publisher.publish(sol);
+        let m = measurements.take_for(&sol);
+        publisher.publish(sol, m);
     }
     tracing::info!("end of input: {} epochs, {} fixes", session.epochs, session.fixes);
     EngineEnd {
@@ -101,11 +119,40 @@ fn run(
     }
 }
 
+/// The receiver's measurements of the epochs not yet published: the last two (a
+/// RAWX can complete the epoch before it, whose NAV-PVT never came).
+#[derive(Debug, Default)]
+struct Measurements(Vec<ReceiverMeasurements>);
+
+impl Measurements {
+    const KEPT: usize = 2;
+
+    fn push(&mut self, m: ReceiverMeasurements) {
+        if self.0.len() == Self::KEPT {
+            self.0.remove(0);
+        }
+        self.0.push(m);
+    }
+
+    /// The measurements of `sol`'s epoch (its time tag is theirs), and none older.
+    fn take_for(&mut self, sol: &Solution) -> Option<ReceiverMeasurements> {
+        let t = sol.outcome.time;
+        let i = self
+            .0
+            .iter()
+            .position(|m| u32::from(m.week) == t.week && m.rcv_tow_s == t.tow_s)?;
+        let m = self.0.remove(i);
+        self.0.drain(..i);
+        Some(m)
+    }
+}
+
 /// Each solution is published as soon as the event that completes it is read.
 fn step(
     session: &mut Session,
     events: &mut Vec<IngestEvent>,
     solutions: &mut Vec<Solution>,
+    measurements: &mut Measurements,
     publisher: &Publisher,
     beside_always: bool,
 ) {
@@ -114,14 +161,17 @@ fn step(
         session.engine_mut().set_snapshot_beside(beside);
     }
     for ev in events.drain(..) {
-        if let IngestEvent::Untimed(e) = ev {
+        match ev {
             // nothing to solve; gpsd clients still get its TPV and SKY
-            publisher.publish_untimed(*e);
-            continue;
-        }
-        session.push_into(ev, solutions);
-        for sol in solutions.drain(..) {
-            publisher.publish(sol);
+            IngestEvent::Untimed(e) => publisher.publish_untimed(*e),
+            IngestEvent::Measurements(m) => measurements.push(m),
+            ev => {
+                session.push_into(ev, solutions);
+                for sol in solutions.drain(..) {
+                    let m = measurements.take_for(&sol);
+                    publisher.publish(sol, m);
+                }
+            }
         }
     }
 }

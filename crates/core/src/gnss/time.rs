@@ -135,6 +135,20 @@ impl GpsTime {
     /// RFC 3339 UTC string, given GPS-UTC leap seconds, with millisecond precision.
     /// UTC to the millisecond, rounded on the GPS time before the calendar so
     /// that 23:59:59.9996 is the next day's 00:00:00.000.
+    /// Unix time of this instant in UTC (GPS - UTC = `leap_s`): whole seconds and
+    /// nanoseconds, the fraction taken from the time of week (exact to the ns).
+    pub fn unix_utc(&self, leap_s: i32) -> (i64, u32) {
+        let whole_tow = self.tow_s.floor();
+        let mut ns = ((self.tow_s - whole_tow) * 1e9).round() as u32;
+        let mut s =
+            GPS_EPOCH_UNIX_S as i64 + i64::from(self.week) * WEEK_S as i64 + whole_tow as i64 - i64::from(leap_s);
+        if ns >= 1_000_000_000 {
+            ns -= 1_000_000_000;
+            s += 1;
+        }
+        (s, ns)
+    }
+
     pub fn utc_rfc3339(&self, leap_s: i32) -> String {
         self.rounded(1e-3).to_calendar(-(leap_s as f64)).to_string()
     }

@@ -22,7 +22,10 @@ use crate::gnss::lnav::{LnavDecoder, LnavOutput, LnavStats};
 use crate::gnss::sat_id::{Gnss, SatId};
 use crate::gnss::signal::Signal;
 use crate::gnss::time::GpsTime;
-use crate::obs::{EpochObs, IngestEvent, ReceiverClock, ReceiverFix, SatObs, SatSeen, SecondObs, UntimedEpoch};
+use crate::obs::{
+    EpochObs, IngestEvent, ReceiverClock, ReceiverFix, ReceiverMeasurement, ReceiverMeasurements, SatObs, SatSeen,
+    SecondObs, UntimedEpoch,
+};
 
 use super::sfrbx::{NavMessages, QzssStore, SfrbxCounts};
 
@@ -125,6 +128,32 @@ fn untimed(r: &ublox::rxm_rawx::RxmRawxRef<'_>) -> UntimedEpoch {
     epoch
 }
 
+/// Every measurement of a timed RAWX, as the receiver gave it.
+fn measurements(r: &ublox::rxm_rawx::RxmRawxRef<'_>) -> ReceiverMeasurements {
+    let rec = r.rec_stat_raw();
+    ReceiverMeasurements {
+        week: r.week(),
+        rcv_tow_s: r.rcv_tow(),
+        leap_s: (rec & REC_LEAP_VALID != 0).then_some(r.leap_s() as i32),
+        meas: r
+            .measurements()
+            .map(|m| ReceiverMeasurement {
+                gnss_id: m.gnss_id(),
+                sv_id: m.sv_id(),
+                sig_id: m.reserved2(),
+                freq_id: m.freq_id(),
+                pseudorange_m: m.pr_mes(),
+                carrier_cycles: m.cp_mes(),
+                doppler_hz: m.do_mes() as f64,
+                lock_time_ms: m.lock_time(),
+                cno_dbhz: m.cno(),
+                cp_stdev_index: m.cp_stdev_raw() & 0x0f,
+                trk_stat: m.trk_stat_raw(),
+            })
+            .collect(),
+    }
+}
+
 /// Streaming UBX decoder.
 pub struct UbxDecoder {
     parser: Parser<Vec<u8>, Proto23>,
@@ -141,6 +170,8 @@ pub struct UbxDecoder {
     /// The last bytes of the stream: what the parser still holds is a suffix of
     /// them, rescanned at the end (a stale header must not hide the frames after it).
     tail: Vec<u8>,
+    /// Emit each timed RAWX whole too ([`IngestEvent::Measurements`]).
+    measurements: bool,
 }
 
 /// Subframes heard before the first RAWX gave the week (a cold start, or a log that
@@ -169,7 +200,14 @@ impl UbxDecoder {
             timegps_week: None,
             early: Vec::new(),
             tail: Vec::new(),
+            measurements: false,
         }
+    }
+
+    /// Also emit every timed RAWX's measurements whole, before its observations
+    /// (the daemon's gpsd RAW class); off by default, as replay has no use for them.
+    pub fn report_measurements(&mut self, on: bool) {
+        self.measurements = on;
     }
 
     /// Decode `bytes`, appending what they complete to `out`.
@@ -192,6 +230,7 @@ impl UbxDecoder {
             timegps_week: &mut self.timegps_week,
             early: &mut self.early,
             framed: 0,
+            measurements: self.measurements,
         };
         while let Some(item) = it.next() {
             match item {
@@ -298,6 +337,7 @@ struct State<'a> {
     timegps_week: &'a mut Option<u32>,
     early: &'a mut Early,
     framed: u64,
+    measurements: bool,
 }
 
 impl State<'_> {
@@ -360,6 +400,9 @@ impl State<'_> {
             self.decode_lnav(prn, &words, week, out);
         }
         let rec = r.rec_stat_raw();
+        if self.measurements {
+            out.push(IngestEvent::Measurements(measurements(r)));
+        }
         let mut epoch = EpochObs {
             time: GpsTime::new(r.week() as u32, tow),
             leap_s: (rec & REC_LEAP_VALID != 0).then_some(r.leap_s() as i32),

@@ -860,9 +860,7 @@ fn joseph<const N: usize>(p: &mut SMatrix<f64, N, N>, k: &SVector<f64, N>, h: &S
     let s = h.dot(&ph) + r;
     // one pass over the lower triangle, mirrored: exactly symmetric, and in place
     // (each new pair is made of the old pair alone): the filter's hottest loop
-    let term = |p: &SMatrix<f64, N, N>, i: usize, j: usize| {
-        p[(i, j)] - k[i] * ph[j] - ph[i] * k[j] + k[i] * k[j] * s
-    };
+    let term = |p: &SMatrix<f64, N, N>, i: usize, j: usize| p[(i, j)] - k[i] * ph[j] - ph[i] * k[j] + k[i] * k[j] * s;
     for j in 0..N {
         p[(j, j)] = term(p, j, j);
         for i in j + 1..N {

@@ -4,4 +4,5 @@
 
 pub mod accuracy;
 pub mod gpsd;
+pub mod gpsd_raw;
 pub mod nmea;

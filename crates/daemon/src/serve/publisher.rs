@@ -16,11 +16,12 @@ use tokio::sync::broadcast::{self, error::RecvError, error::TryRecvError};
 use tokio::sync::watch;
 
 use crate::render::gpsd::{self, Gst, Link, Sky, Tpv};
+use crate::render::gpsd_raw;
 use crate::render::nmea;
 use crate::serve::raw::{RawPacket, RawTap};
 use crate::status::{ClientGuard, Stats};
 use coastnav_core::integrity::profile::AlertLimits;
-use coastnav_core::obs::UntimedEpoch;
+use coastnav_core::obs::{ReceiverMeasurements, UntimedEpoch};
 use coastnav_core::schema as json;
 use coastnav_core::session::Solution;
 
@@ -54,6 +55,9 @@ pub struct Published {
     pub fix: bool,
     pub integrity_available: bool,
     epoch: Epoch,
+    /// The receiver's own measurements of the epoch, when the source gave them
+    /// (gpsd's RAW, sent before the epoch's TPV).
+    measurements: Option<ReceiverMeasurements>,
     device: Arc<str>,
     gpsd: OnceLock<GpsdReports>,
     nmea: OnceLock<String>,
@@ -62,7 +66,7 @@ pub struct Published {
 /// The gpsd protocol's view of one epoch.
 #[derive(Debug)]
 pub struct GpsdReports {
-    /// TPV, SKY and GST lines (CR LF), for gpsd JSON watchers.
+    /// RAW, TPV, SKY and GST lines (CR LF), for gpsd JSON watchers.
     pub reports: String,
     pub integrity_line: String,
     /// Kept as objects for POLL.
@@ -72,13 +76,14 @@ pub struct GpsdReports {
 }
 
 impl Published {
-    pub fn render(sol: Solution, device: Arc<str>) -> Self {
+    pub fn render(sol: Solution, measurements: Option<ReceiverMeasurements>, device: Arc<str>) -> Self {
         let out = &sol.outcome;
         Published {
             json_line: json::to_line_string(out, sol.leap_s, sol.receiver_fix.as_ref()),
             fix: out.fix.is_ok(),
             integrity_available: json::integrity(&out.integrity, &out.excluded, &out.held_out).available,
             epoch: Epoch::Solved(sol),
+            measurements,
             device,
             gpsd: OnceLock::new(),
             nmea: OnceLock::new(),
@@ -93,6 +98,7 @@ impl Published {
             fix: false,
             integrity_available: false,
             epoch: Epoch::Untimed(epoch),
+            measurements: None,
             device,
             gpsd: OnceLock::new(),
             nmea: OnceLock::new(),
@@ -104,7 +110,7 @@ impl Published {
         matches!(self.epoch, Epoch::Untimed(_))
     }
 
-    /// TPV, SKY, GST and INTEGRITY, rendered on first use.
+    /// RAW, TPV, SKY, GST and INTEGRITY, rendered on first use.
     pub fn gpsd(&self) -> &GpsdReports {
         self.gpsd.get_or_init(|| {
             let device = &*self.device;
@@ -125,7 +131,12 @@ impl Published {
             let tpv = gpsd::tpv(out, leap_s, device);
             let sky = gpsd::sky(out, leap_s, device);
             let gst = gpsd::gst(out, leap_s, device);
-            let mut reports = gpsd::to_line(&tpv) + &gpsd::to_line(&sky);
+            let mut reports = match &self.measurements {
+                Some(m) => gpsd::to_line(&gpsd_raw::raw(m, leap_s, device)),
+                None => String::new(),
+            };
+            reports += &gpsd::to_line(&tpv);
+            reports += &gpsd::to_line(&sky);
             if let Some(g) = &gst {
                 reports += &gpsd::to_line(g);
             }
@@ -206,9 +217,10 @@ impl Publisher {
         self.snapshot_wanted.load(Ordering::Relaxed) > 0
     }
 
-    /// Render and send one epoch; never blocks.
-    pub fn publish(&self, sol: Solution) {
-        let p = Arc::new(Published::render(sol, self.device.clone()));
+    /// Render and send one epoch, with the receiver's own measurements of it when
+    /// the source gave them; never blocks.
+    pub fn publish(&self, sol: Solution, measurements: Option<ReceiverMeasurements>) {
+        let p = Arc::new(Published::render(sol, measurements, self.device.clone()));
         self.stats.record(p.fix, p.integrity_available);
         self.send(p);
     }
