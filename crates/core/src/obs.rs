@@ -133,8 +133,6 @@ pub struct ReceiverMeasurements {
     pub week: u16,
     /// The receiver's time of week, s (GPS time, not yet corrected by the fix).
     pub rcv_tow_s: f64,
-    /// GPS - UTC, when the receiver says it is valid.
-    pub leap_s: Option<i32>,
     pub meas: Vec<ReceiverMeasurement>,
 }
 

@@ -132,9 +132,6 @@ impl GpsTime {
         }
     }
 
-    /// RFC 3339 UTC string, given GPS-UTC leap seconds, with millisecond precision.
-    /// UTC to the millisecond, rounded on the GPS time before the calendar so
-    /// that 23:59:59.9996 is the next day's 00:00:00.000.
     /// Unix time of this instant in UTC (GPS - UTC = `leap_s`): whole seconds and
     /// nanoseconds, the fraction taken from the time of week (exact to the ns).
     pub fn unix_utc(&self, leap_s: i32) -> (i64, u32) {
@@ -149,6 +146,9 @@ impl GpsTime {
         (s, ns)
     }
 
+    /// RFC 3339 UTC string, given GPS-UTC leap seconds, with millisecond precision.
+    /// UTC to the millisecond, rounded on the GPS time before the calendar so
+    /// that 23:59:59.9996 is the next day's 00:00:00.000.
     pub fn utc_rfc3339(&self, leap_s: i32) -> String {
         self.rounded(1e-3).to_calendar(-(leap_s as f64)).to_string()
     }
@@ -316,6 +316,21 @@ pub fn iso8601(t: SystemTime) -> String {
 mod tests {
     use super::*;
     use std::time::Duration;
+
+    #[test]
+    fn unix_utc_takes_the_leap_seconds_and_carries_the_nanoseconds() {
+        // the GPS epoch itself, and 2025-04-25 06:37:57.996 UTC (GPS week 2363)
+        assert_eq!(GpsTime::new(0, 0.0).unix_utc(0), (315_964_800, 0));
+        assert_eq!(
+            GpsTime::new(2363, 455_895.996).unix_utc(18),
+            (1_745_563_077, 996_000_000)
+        );
+        // a fraction that rounds up to a whole second
+        assert_eq!(
+            GpsTime::new(2363, 455_895.999_999_999_9).unix_utc(18),
+            (1_745_563_078, 0)
+        );
+    }
 
     #[test]
     fn iso8601_of_system_times() {

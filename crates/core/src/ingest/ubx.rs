@@ -130,11 +130,9 @@ fn untimed(r: &ublox::rxm_rawx::RxmRawxRef<'_>) -> UntimedEpoch {
 
 /// Every measurement of a timed RAWX, as the receiver gave it.
 fn measurements(r: &ublox::rxm_rawx::RxmRawxRef<'_>) -> ReceiverMeasurements {
-    let rec = r.rec_stat_raw();
     ReceiverMeasurements {
         week: r.week(),
         rcv_tow_s: r.rcv_tow(),
-        leap_s: (rec & REC_LEAP_VALID != 0).then_some(r.leap_s() as i32),
         meas: r
             .measurements()
             .map(|m| ReceiverMeasurement {

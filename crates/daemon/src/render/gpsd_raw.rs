@@ -147,7 +147,6 @@ mod tests {
         let m = ReceiverMeasurements {
             week: 2363,
             rcv_tow_s: 455_895.996,
-            leap_s: Some(18),
             meas: vec![],
         };
         let r = raw(&m, 18, "/dev/ttyACM0");
@@ -165,7 +164,6 @@ mod tests {
             &ReceiverMeasurements {
                 week: 2363,
                 rcv_tow_s: 1.0,
-                leap_s: None,
                 meas: vec![
                     meas(0, 32, 0),
                     meas(2, 18, 5),
