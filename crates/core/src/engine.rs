@@ -296,7 +296,7 @@ impl Engine {
             );
         }
         rejected.extend(solve_rejected);
-        let (fix, integrity, excluded) = match solved.checked {
+        let (mut fix, integrity, excluded) = match solved.checked {
             Ok(c) => (Ok(c.fix), c.integrity, c.excluded),
             Err(e) => (Err(e), Integrity::Unavailable("no fix"), Excluded::new()),
         };
@@ -321,7 +321,9 @@ impl Engine {
             }
         }
         let scale = self.noise.scale();
-        let fix = fix.map(|f| f.with_reported_scale(scale));
+        if let Ok(f) = &mut fix {
+            f.apply_reported_scale(scale);
+        }
         let velocity = self.learn_doppler_noise(&obs.time, velocity);
         let clock = solved.clock.map(|c| ClockReport {
             state: c.state.with_reported_scale(scale),

@@ -520,7 +520,8 @@ impl WlsFix {
     /// learnt factor ([`super::noise::NoiseScale`]), all but the shared part the
     /// residuals cannot see; the estimate, the weights' relative sizes and the
     /// bounding covariance unchanged.
-    pub fn with_reported_scale(mut self, scale: f64) -> WlsFix {
+    /// In place: the fix is 7 kB, a move is a copy.
+    pub fn apply_reported_scale(&mut self, scale: f64) {
         let var = scale * scale;
         self.cov = (self.cov - self.cov_shared) * var + self.cov_shared;
         self.cov_enu = enu(&self.receiver, &self.cov);
@@ -528,7 +529,6 @@ impl WlsFix {
             r.sigma_acc_m *= scale;
             r.sigma_acc_indep_m *= scale;
         }
-        self
     }
 }
 
