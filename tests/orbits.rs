@@ -128,3 +128,58 @@ fn broadcast_orbits_and_clocks_match_precise_sp3() {
         assert!(n >= 60, "G{prn:02} compared only {n} times");
     }
 }
+
+/// GLONASS: the broadcast state at t_b integrated to each SP3 epoch (the ICD's
+/// equations of motion, RK4) against the precise orbit; PZ-90.11 and IGb14 agree to
+/// centimetres. The clocks are compared after taking out, per epoch, the mean over
+/// the satellites: GLONASS time's offset from GPS time (and the SP3's own clock
+/// datum) is common to them all.
+#[test]
+fn glonass_broadcast_orbits_match_precise_sp3() {
+    let text = std::fs::read_to_string(common::data(SP3)).expect("read SP3");
+    let sp3 = read_sp3(&text, 'R');
+    let nav = read_nav(&common::data(NAV)).expect("read nav");
+    assert_eq!(nav.glonass_skipped, 0);
+    let sets = nav.glonass.len();
+    let mut store = NavStore::new();
+    nav.load_into(&mut store);
+    assert_eq!(store.glonass.len(), sets);
+    let (mut err_m, mut clock_m) = (Vec::new(), Vec::new());
+    let mut slots = BTreeSet::new();
+    for epoch in &sp3 {
+        let mut diffs = Vec::new();
+        for sat in &epoch.sats {
+            // a station's file has the sets its receiver heard: none while a
+            // satellite is below its horizon (half of the SP3's epochs)
+            let Ok(eph) = store.glonass.select_where(sat.prn, &epoch.t, |_| true) else {
+                continue;
+            };
+            let (pos, _) = eph.state_at(&epoch.t);
+            err_m.push((pos - sat.pos_m).norm());
+            slots.insert(sat.prn);
+            if let Some(clk) = sat.clock_s {
+                diffs.push(eph.clock_s(&epoch.t) - clk);
+            }
+        }
+        if diffs.len() >= 4 {
+            let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
+            clock_m.extend(diffs.iter().map(|d| (d - mean) * C_MPS));
+        }
+    }
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let max = err_m.iter().copied().fold(0.0, f64::max);
+    println!(
+        "GLONASS: {sets} sets, {} slots, {} comparisons: 3D RMS {:.2} m, max {max:.2} m; clock RMS {:.2} m",
+        slots.len(),
+        err_m.len(),
+        rms(&err_m),
+        rms(&clock_m)
+    );
+    // measured: 510 sets, 21 slots, 968 comparisons, 3D RMS 3.44 m, max 7.88 m, clock
+    // 2.29 m; GLONASS's broadcast orbits are metres (not GPS's 1-2 m), a wrong
+    // frame, time scale (UTC t_b) or force term is hundreds of metres to kilometres
+    assert_eq!((sets, slots.len()), (510, 21));
+    assert!(err_m.len() >= 900, "{} comparisons", err_m.len());
+    assert!(rms(&err_m) < 5.0 && max < 12.0, "3D RMS {} max {max}", rms(&err_m));
+    assert!(rms(&clock_m) < 4.0, "clock RMS {} m", rms(&clock_m));
+}

@@ -8,6 +8,7 @@ use super::beidou::{bds_store, BdsStore};
 use super::constants::{F_REL_S_PER_SQRT_M, MAX_GPS_PRN, MU_M3PS2, OMEGA_E_RADPS};
 use super::corrections::{BroadcastIono, KlobucharParams, UtcParams};
 use super::galileo::{GalNavSource, GalStore};
+use super::glonass::{glo_store, GloStore};
 use super::kepler::{Kepler, NodeFrame};
 use super::sat_id::{Gnss, SatId};
 use super::signal::Signal;
@@ -426,6 +427,8 @@ pub struct NavStore {
     /// QZSS LNAV sets by PRN 193-202 ([`crate::gnss::constants::QZSS_PRN_BASE`] +
     /// the QZSS satellite number).
     pub qzss: QzssStore,
+    /// GLONASS sets by slot (not solved with yet).
+    pub glonass: GloStore,
     /// GPS's Klobuchar coefficients (LNAV subframe 4 page 18, RINEX GPSA/GPSB).
     pub iono: Option<KlobucharParams>,
     /// BeiDou's (D1 subframe 1, D2 page 2, RINEX BDSA/BDSB): same coefficients, own model.
@@ -447,6 +450,7 @@ impl NavStore {
             galileo: GalStore::new(),
             beidou: bds_store(),
             qzss: qzss_store(),
+            glonass: glo_store(),
             iono: None,
             bds_iono: None,
             utc: None,

@@ -8,6 +8,7 @@ pub mod ephemeris;
 pub mod galileo;
 pub mod geodesy;
 pub mod geoid;
+pub mod glonass;
 pub mod kepler;
 pub mod leap;
 pub mod lnav;

@@ -8,14 +8,17 @@
 //! up to the next one with a non-blank column 1 belongs to the record (GLONASS and SBAS have
 //! 4 lines, Galileo, BeiDou, QZSS and NavIC 8).
 //!
-//! Galileo (`E`), BeiDou (`C`) and QZSS (`J`) records of RINEX 3 files are read too, into
-//! [`NavData::galileo`], [`NavData::beidou`] and [`NavData::qzss`], with the header's `GAL` NeQuick and
+//! Galileo (`E`), BeiDou (`C`), QZSS (`J`) and GLONASS (`R`) records of RINEX 3 files are
+//! read too, into [`NavData::galileo`], [`NavData::beidou`], [`NavData::qzss`] and
+//! [`NavData::glonass`], with the header's `GAL` NeQuick and
 //! `BDSA`/`BDSB` Klobuchar coefficients and `GAUT` / `GAGP` (`GPGA`) time offsets; the
 //! GPS results and counts are the same with or without them. Every Keplerian record's
 //! orbit lines are read once, into a [`Kepler`] (`record_kepler`).
 
 use std::io::BufRead;
 use std::path::Path;
+
+use nalgebra::Vector3;
 
 use super::{
     field, header_label, parse_calendar, parse_int, parse_real, read_version_line, trim, RinexError, TextLines,
@@ -25,7 +28,9 @@ use crate::gnss::constants::QZSS_PRN_BASE;
 use crate::gnss::corrections::{KlobucharParams, UtcParams};
 use crate::gnss::ephemeris::{GpsEphemeris, NavStore, OutOfRange};
 use crate::gnss::galileo::{GalEphemeris, GalHealth, GalNavSource, GstOffset, NequickCoeffs};
+use crate::gnss::glonass::{GloEphemeris, MAX_GLO_SLOT};
 use crate::gnss::kepler::Kepler;
+use crate::gnss::leap::leap_seconds_at;
 use crate::gnss::lnav::{fit_interval_h, resolve_week_8bit, ura_index_to_m};
 use crate::gnss::time::{resolve_week_10bit, GpsTime};
 
@@ -62,6 +67,10 @@ pub struct NavData {
     pub qzss: Vec<GpsEphemeris>,
     /// QZSS records left out: malformed, PRN outside J01-J10 or a value out of range.
     pub qzss_skipped: usize,
+    /// GLONASS sets (RINEX 3 `R` records), t_b in GPS time.
+    pub glonass: Vec<GloEphemeris>,
+    /// GLONASS records left out: malformed, slot outside R01-R27 or a value out of range.
+    pub glonass_skipped: usize,
 }
 
 /// Records the reader left out.
@@ -104,6 +113,9 @@ impl NavData {
         }
         for e in self.qzss {
             nav.qzss.insert(e);
+        }
+        for e in self.glonass {
+            nav.glonass.insert(e);
         }
         nav.iono = nav.iono.or(self.iono);
         nav.bds_iono = nav.bds_iono.or(self.beidou_iono);
@@ -392,7 +404,7 @@ fn read_records(lines: &mut TextLines, layout: Layout, data: &mut NavData) -> Re
             data.skipped.skipped_lines += 1;
             continue;
         }
-        if layout.v3 && matches!(line.first(), Some(b'E' | b'C' | b'J')) {
+        if layout.v3 && matches!(line.first(), Some(b'E' | b'C' | b'J' | b'R')) {
             data.skipped.non_gps_records += 1;
             let first = line.to_vec();
             read_other_system(lines, &first, layout, data)?;
@@ -430,8 +442,8 @@ fn read_records(lines: &mut TextLines, layout: Layout, data: &mut NavData) -> Re
     }
 }
 
-/// A Galileo (`E`), BeiDou (`C`) or QZSS (`J`) record into its list, or counted as
-/// skipped; the GPS counts are never touched.
+/// A Galileo (`E`), BeiDou (`C`), QZSS (`J`) or GLONASS (`R`) record into its list,
+/// or counted as skipped; the GPS counts are never touched.
 fn read_other_system(
     lines: &mut TextLines,
     first: &[u8],
@@ -451,6 +463,7 @@ fn read_other_system(
                 first,
                 layout,
                 "Galileo nav",
+                GPS_RECORD_LINES,
                 galileo_ephemeris,
                 GalEphemeris::check_ranges,
             )?,
@@ -463,11 +476,25 @@ fn read_other_system(
                 first,
                 layout,
                 "BeiDou nav",
+                GPS_RECORD_LINES,
                 beidou_ephemeris,
                 BdsEphemeris::check_ranges,
             )?,
             &mut data.beidou,
             &mut data.beidou_skipped,
+        ),
+        Some(b'R') => keep(
+            read_other(
+                lines,
+                first,
+                layout,
+                "GLONASS nav",
+                GLO_RECORD_LINES,
+                glonass_ephemeris,
+                GloEphemeris::check_ranges,
+            )?,
+            &mut data.glonass,
+            &mut data.glonass_skipped,
         ),
         _ => keep(
             read_other(
@@ -475,6 +502,7 @@ fn read_other_system(
                 first,
                 layout,
                 "QZSS nav",
+                GPS_RECORD_LINES,
                 qzss_ephemeris,
                 GpsEphemeris::check_ranges_qzss,
             )?,
@@ -483,6 +511,40 @@ fn read_other_system(
         ),
     }
     Ok(())
+}
+
+/// Lines of a GLONASS record: 4 (RINEX 3.00-3.04); 3.05 adds a fifth (status flags,
+/// L1/L2 group delay, URAI, health flags), skipped as a continuation line.
+const GLO_RECORD_LINES: usize = 4;
+
+/// A GLONASS set (RINEX 3.05 Table A10): line 0 -tau_n, +gamma_n, the message frame
+/// time; lines 1-3 X, Y, Z (km), their rates (km/s) and lunisolar accelerations
+/// (km/s^2), with the health (0 = OK), the frequency channel and the age of the
+/// data. The epoch is t_b in UTC.
+fn glonass_ephemeris(head: &RecordHead, r: &Rec<'_>) -> Result<GloEphemeris, String> {
+    if !(1..=i64::from(MAX_GLO_SLOT)).contains(&head.prn) {
+        return Err(format!("GLONASS R{:02} outside R01-R{MAX_GLO_SLOT}", head.prn));
+    }
+    // the epoch line was read as GPS time: it is UTC, GPS - UTC seconds behind
+    let toe = head.toc.add_s(f64::from(leap_seconds_at(&head.toc)));
+    let km = |k: usize| -> Result<Vector3<f64>, String> {
+        Ok(Vector3::new(r.need(1, k, "X")?, r.need(2, k, "Y")?, r.need(3, k, "Z")?) * 1e3)
+    };
+    let channel = r.get(2, 3).round();
+    if !(-7.0..=13.0).contains(&channel) {
+        return Err(format!("frequency channel {channel} outside -7..13"));
+    }
+    Ok(GloEphemeris {
+        slot: head.prn as u8,
+        channel: channel as i8,
+        toe,
+        pos_m: km(0)?,
+        vel_mps: km(1)?,
+        acc_mps2: km(2)?,
+        clock_bias_s: r.get(0, 1),
+        rel_freq: r.get(0, 2),
+        healthy: r.get(1, 3) == 0.0,
+    })
 }
 
 /// A QZSS LNAV set (RINEX 3.04 Table A10: GPS's layout; `Jnn` is PRN 192 + nn, and line 7's
@@ -568,17 +630,18 @@ fn read_values(line: &[u8], n: usize, layout: Layout, out: &mut [Option<f64>; 4]
 fn read_body(
     lines: &mut TextLines,
     layout: Layout,
-    values: &mut RecordValues,
+    values: &mut [[Option<f64>; 4]],
     first_line: Result<(), String>,
     label: &str,
 ) -> Result<Result<(), String>, RinexError> {
+    let expected = values.len();
     let mut problem = first_line.err();
     for (n, slot) in values.iter_mut().enumerate().skip(1) {
         let Some(line) = lines.next_line()? else {
             return Err(RinexError::Truncated {
                 file: lines.name.clone(),
                 line: lines.line_no(),
-                reason: format!("{label} record has {n} of {GPS_RECORD_LINES} lines"),
+                reason: format!("{label} record has {n} of {expected} lines"),
             });
         };
         let continuation = if layout.v3 {
@@ -641,11 +704,13 @@ fn ephemeris(head: &RecordHead, v: &RecordValues) -> Result<GpsEphemeris, String
 
 /// One record of another system (its first line read), built by `build` and checked by
 /// `check`: Ok(Err(reason)) when it is left out (logged with the system's `label`).
+#[allow(clippy::too_many_arguments)]
 fn read_other<T>(
     lines: &mut TextLines,
     line: &[u8],
     layout: Layout,
     label: &str,
+    record_lines: usize,
     build: impl Fn(&RecordHead, &Rec<'_>) -> Result<T, String>,
     check: impl Fn(&T) -> Result<(), OutOfRange>,
 ) -> Result<Result<T, String>, RinexError> {
@@ -653,8 +718,10 @@ fn read_other<T>(
         Ok(head) => {
             let mut values: RecordValues = [[None; 4]; GPS_RECORD_LINES];
             let first_line = read_values(line, 0, layout, &mut values[0]);
-            read_body(lines, layout, &mut values, first_line, label)?
-                .and_then(|()| build(&head, &Rec(&values)))
+            let body = read_body(lines, layout, &mut values[..record_lines], first_line, label)?;
+            // later format versions' extra lines (GLONASS in 3.05)
+            skip_continuation_lines(lines)?;
+            body.and_then(|()| build(&head, &Rec(&values)))
                 .and_then(|e| check(&e).map(|()| e).map_err(|e| e.to_string()))
         }
         Err(reason) => {
@@ -1052,6 +1119,37 @@ J01 2020 06 25 11 00 00-2.819551154971e-04 5.684341886081e-12 0.000000000000e+00
         let cut = &BDS_QZSS[..BDS_QZSS.find("J01").unwrap() - 90];
         let err = parse(cut).unwrap_err().to_string();
         assert!(err.ends_with("BeiDou nav record has 7 of 8 lines"), "{err}");
+    }
+
+    #[test]
+    fn v3_glonass_records_of_four_and_five_lines() {
+        // ESBC's R01 of 2020-06-25 00:15 UTC (3.05: a fifth line), the same as a
+        // four-line record for R02, a slot outside R01-R27, then GPS still read
+        let r01 = "R01 2020 06 25 00 15 00 6.356183439493e-05 0.000000000000e+00 3.456000000000e+05
+     1.682726318359e+04 1.726848602295e+00 0.000000000000e+00 0.000000000000e+00
+     5.647285644531e+03 1.820017814636e+00 9.313225746155e-10 1.000000000000e+00
+     1.833408203125e+04-2.144553184509e+00-2.793967723846e-09 0.000000000000e+00
+";
+        let text = format!(
+            "     3.05           N: GNSS NAV DATA    M: Mixed            RINEX VERSION / TYPE
+                                                            END OF HEADER
+{r01}                         .999999999999e+09 1.500000000000e+01
+{}{}",
+            r01.replacen("R01", "R02", 1),
+            r01.replacen("R01", "R40", 1)
+        );
+        let d = parse(&text).unwrap();
+        assert_eq!((d.glonass.len(), d.glonass_skipped), (2, 1));
+        let e = &d.glonass[0];
+        assert_eq!((e.slot, e.channel, e.healthy), (1, 1, true));
+        // t_b: 00:15:00 UTC is 00:15:18 GPS (18 leap seconds), Thursday of week 2111
+        assert_eq!(e.toe, GpsTime::new(2111, 4.0 * 86_400.0 + 15.0 * 60.0 + 18.0));
+        assert_eq!(e.pos_m.x, 1.682726318359e+04 * 1e3);
+        assert_eq!(e.vel_mps.z, -2.144553184509e+00 * 1e3);
+        assert_eq!(e.acc_mps2.y, 9.313225746155e-10 * 1e3);
+        assert_eq!(e.clock_bias_s, 6.356183439493e-05);
+        assert_eq!(d.glonass[1].slot, 2);
+        assert_eq!(d.skipped.non_gps_records, 3);
     }
 
     #[test]
