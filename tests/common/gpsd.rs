@@ -97,13 +97,24 @@ pub struct Watcher {
 }
 
 impl Watcher {
+    /// Connect and send `request` (a WATCH); returns once the daemon has answered
+    /// it, so that what the daemon sends from then on (a DEVICE notice when the
+    /// source gives its first bytes, say) is this watcher's whatever the load.
     pub fn start(addr: &str, request: &str) -> Watcher {
         let mut stream = retry(|| TcpStream::connect(addr));
         stream.set_read_timeout(Some(RUN_LIMIT)).unwrap();
         stream.write_all(request.as_bytes()).unwrap();
+        let mut head = Vec::new();
+        let mut buf = [0u8; 4096];
+        while !answered(&head) {
+            match stream.read(&mut buf) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => head.extend_from_slice(&buf[..n]),
+            }
+        }
         let mut rd = stream.try_clone().unwrap();
         let reader = std::thread::spawn(move || {
-            let mut all = Vec::new();
+            let mut all = head;
             let _ = rd.read_to_end(&mut all);
             all
         });
@@ -115,6 +126,15 @@ impl Watcher {
         let _ = self.stream.shutdown(std::net::Shutdown::Both);
         self.reader.join().unwrap()
     }
+}
+
+/// The WATCH reply line has come whole.
+fn answered(bytes: &[u8]) -> bool {
+    const WATCH: &[u8] = b"{\"class\":\"WATCH\"";
+    bytes
+        .windows(WATCH.len())
+        .position(|w| w == WATCH)
+        .is_some_and(|at| bytes[at..].contains(&b'\n'))
 }
 
 /// Write `epochs` into every pty master at one epoch a second (the log's rate),
