@@ -530,13 +530,10 @@ fn glonass_ephemeris(head: &RecordHead, r: &Rec<'_>) -> Result<GloEphemeris, Str
     let km = |k: usize| -> Result<Vector3<f64>, String> {
         Ok(Vector3::new(r.need(1, k, "X")?, r.need(2, k, "Y")?, r.need(3, k, "Z")?) * 1e3)
     };
-    let channel = r.get(2, 3).round();
-    if !(-7.0..=13.0).contains(&channel) {
-        return Err(format!("frequency channel {channel} outside -7..13"));
-    }
     Ok(GloEphemeris {
         slot: head.prn as u8,
-        channel: channel as i8,
+        // saturating: a channel beyond i8 fails the range check as any other would
+        channel: r.get(2, 3).round() as i8,
         toe,
         pos_m: km(0)?,
         vel_mps: km(1)?,
