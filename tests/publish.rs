@@ -784,7 +784,12 @@ fn version_devices_poll_error_objects() {
     );
 
     let at = std::time::UNIX_EPOCH + std::time::Duration::from_secs(1_710_936_000);
-    let v = json(&gpsd::devices(DEVICE, gpsd::Link::Serial { baud: 38_400 }, Some(at)));
+    let v = json(&gpsd::devices(
+        DEVICE,
+        gpsd::Link::Serial { baud: 38_400 },
+        Some(at),
+        true,
+    ));
     assert_eq!(v["class"], "DEVICES");
     let d = &v["devices"][0];
     assert_eq!(d["class"], "DEVICE");

@@ -69,6 +69,9 @@ fn run(
                     publisher.device_seen();
                 }
                 decoder.push(&bytes, &mut events);
+                if decoder.counts().frames > 0 {
+                    publisher.read_packets();
+                }
                 // before the epoch they complete, as gpsd's raw hook runs per packet
                 raw.push(&bytes);
                 step(

@@ -172,15 +172,17 @@ pub struct Device {
 /// activated, time"), and it and all that follows are there only while data
 /// comes; `native`, `bps`, `parity`, `stopbits` and `cycle` only for a tty
 /// (`gpsd_serial_isatty` and a speed); `mincycle` for a sensor whose driver can
-/// change its rate (u-blox can), which a file is and a TCP source is not.
-pub fn device(path: &str, link: Link, online: Option<SystemTime>) -> Device {
+/// change its rate (u-blox can), which a file is and a TCP source is not;
+/// `flags` once the daemon has read packets of the device (gpsd's `observed`),
+/// which the DEVICE notice of its first packets does not have yet.
+pub fn device(path: &str, link: Link, online: Option<SystemTime>, packets_read: bool) -> Device {
     let seen = online.is_some();
     Device {
         class: "DEVICE",
         path: path.to_string(),
         driver: DRIVER,
         activated: online.map(iso8601),
-        flags: seen.then_some(SEEN_GPS),
+        flags: (seen && packets_read).then_some(SEEN_GPS),
         serial: match link {
             Link::Serial { baud } if seen => Some(SerialLine {
                 native: 1,
@@ -202,10 +204,10 @@ pub struct Devices {
 }
 
 /// DEVICES with our one source.
-pub fn devices(path: &str, link: Link, online: Option<SystemTime>) -> Devices {
+pub fn devices(path: &str, link: Link, online: Option<SystemTime>, packets_read: bool) -> Devices {
     Devices {
         class: "DEVICES",
-        devices: vec![device(path, link, online)],
+        devices: vec![device(path, link, online, packets_read)],
     }
 }
 
@@ -933,24 +935,30 @@ mod tests {
     fn device_lines_as_gpsd_dumps_them() {
         let t = SystemTime::UNIX_EPOCH + std::time::Duration::from_millis(1_700_000_000_250);
         assert_eq!(
-            to_line(&device(PATH, Link::Serial { baud: 115_200 }, Some(t))),
+            to_line(&device(PATH, Link::Serial { baud: 115_200 }, Some(t), true)),
             "{\"class\":\"DEVICE\",\"path\":\"serial:/dev/ttyACM0\",\"driver\":\"u-blox\",\
              \"activated\":\"2023-11-14T22:13:20.250Z\",\"flags\":1,\"native\":1,\"bps\":115200,\
              \"parity\":\"N\",\"stopbits\":1,\"cycle\":1.00,\"mincycle\":0.02}\r\n"
         );
         assert_eq!(
-            to_line(&device("replay:x.ubx", Link::File, Some(t))),
+            to_line(&device("replay:x.ubx", Link::File, Some(t), true)),
             "{\"class\":\"DEVICE\",\"path\":\"replay:x.ubx\",\"driver\":\"u-blox\",\
              \"activated\":\"2023-11-14T22:13:20.250Z\",\"flags\":1,\"mincycle\":0.02}\r\n"
         );
         assert_eq!(
-            to_line(&device("tcp:h:1", Link::Tcp, Some(t))),
+            to_line(&device("tcp:h:1", Link::Tcp, Some(t), true)),
             "{\"class\":\"DEVICE\",\"path\":\"tcp:h:1\",\"driver\":\"u-blox\",\
              \"activated\":\"2023-11-14T22:13:20.250Z\",\"flags\":1}\r\n"
         );
+        // up, no packet read yet (gpsd's notice of the first packets): no flags
+        assert_eq!(
+            to_line(&device("tcp:h:1", Link::Tcp, Some(t), false)),
+            "{\"class\":\"DEVICE\",\"path\":\"tcp:h:1\",\"driver\":\"u-blox\",\
+             \"activated\":\"2023-11-14T22:13:20.250Z\"}\r\n"
+        );
         // no data yet: path and driver only
         assert_eq!(
-            to_line(&device(PATH, Link::Serial { baud: 9600 }, None)),
+            to_line(&device(PATH, Link::Serial { baud: 9600 }, None, false)),
             "{\"class\":\"DEVICE\",\"path\":\"serial:/dev/ttyACM0\",\"driver\":\"u-blox\"}\r\n"
         );
     }

@@ -114,16 +114,17 @@ impl Conversation {
             .collect()
     }
 
-    /// Our one DEVICE as it is now.
-    fn device(&self, publisher: &Publisher) -> gpsd::Device {
-        gpsd::device(&publisher.device, publisher.link, publisher.online())
+    /// Our one DEVICE as it is now (`packets_read`: its `flags`).
+    fn device(&self, publisher: &Publisher, packets_read: bool) -> gpsd::Device {
+        gpsd::device(&publisher.device, publisher.link, publisher.online(), packets_read)
     }
 
     /// The reply to one request, as gpsd.c `handle_request` gives it.
     fn answer(&mut self, request: Request, publisher: &Publisher) -> String {
         let path = &*publisher.device;
-        let device = || self.device(publisher);
-        let devices = || gpsd::to_line(&gpsd::devices(path, publisher.link, publisher.online()));
+        let read = publisher.packets_read();
+        let device = || self.device(publisher, read);
+        let devices = || gpsd::to_line(&gpsd::devices(path, publisher.link, publisher.online(), read));
         match request {
             Request::Version => gpsd::to_line(&gpsd::version()),
             Request::Devices => devices(),
@@ -216,7 +217,10 @@ async fn client(stream: TcpStream, mut sub: Subscription, publisher: Arc<Publish
                 },
                 seen = notices.changed() => match seen {
                     // gpsd.c notify_watchers: JSON watchers of the device
-                    Ok(()) if talk.watch.wants_json(path) => gpsd::to_line(&talk.device(&publisher)).into_bytes(),
+                    Ok(()) if talk.watch.wants_json(path) => {
+                        let read_before = notices.borrow_and_update().1;
+                        gpsd::to_line(&talk.device(&publisher, read_before)).into_bytes()
+                    }
                     Ok(()) => continue,
                     Err(_) => return,
                 },

@@ -8,7 +8,7 @@
 //! own packets (`serve::raw`) go out on a second broadcast, to the gpsd clients
 //! whose WATCH asks for them; DEVICE notices on a `watch` counter.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -177,7 +177,10 @@ pub struct Publisher {
     /// Counts the times the source came up and gave its first bytes: each is a
     /// DEVICE notice to gpsd watchers, as gpsd sends one when it has identified
     /// a device's driver from its first packets.
-    device_seen: watch::Sender<u64>,
+    /// With each count, whether packets had been read before it (the notice's `flags`).
+    device_seen: watch::Sender<(u64, bool)>,
+    /// Packets of the source have been read (the DEVICE's `flags`).
+    packets_read: AtomicBool,
     pub stats: Arc<Stats>,
     /// The `$GPTXT` naming the alert-limit profile, sent to each NMEA consumer first.
     pub nmea_profile: Arc<str>,
@@ -198,7 +201,8 @@ impl Publisher {
             device: device.into(),
             queue_depth,
             online: Mutex::new(None),
-            device_seen: watch::Sender::new(0),
+            device_seen: watch::Sender::new((0, false)),
+            packets_read: AtomicBool::new(false),
             stats,
             snapshot_wanted: AtomicUsize::new(0),
         }
@@ -249,11 +253,24 @@ impl Publisher {
 
     /// The source came up and gave its first bytes: gpsd watchers get a DEVICE.
     pub fn device_seen(&self) {
-        self.device_seen.send_modify(|n| *n += 1);
+        let before = self.packets_read();
+        self.device_seen.send_modify(|(n, read)| {
+            *n += 1;
+            *read = before;
+        });
+    }
+
+    /// The engine has read packets of the source.
+    pub fn read_packets(&self) {
+        self.packets_read.store(true, Ordering::Relaxed);
+    }
+
+    pub fn packets_read(&self) -> bool {
+        self.packets_read.load(Ordering::Relaxed)
     }
 
     /// The DEVICE notices from now on ([`Publisher::device_seen`]).
-    pub fn device_notices(&self) -> watch::Receiver<u64> {
+    pub fn device_notices(&self) -> watch::Receiver<(u64, bool)> {
         self.device_seen.subscribe()
     }
 
