@@ -39,21 +39,16 @@ pub fn spawn(
 }
 
 fn run(
-    mut session: Session,
+    session: Session,
     mut rx: mpsc::Receiver<SourceEvent>,
     publisher: &Publisher,
     recorder: Option<&SharedRecorder>,
 ) -> EngineEnd {
-    // the configuration's `snapshot_beside`: on for good; else while a client asks
-    let beside_always = session.engine().config().raim.snapshot_beside;
     let mut decoder = UbxDecoder::new();
     // each epoch's measurements whole, for gpsd's RAW
     decoder.report_measurements(true);
-    let mut measurements = Measurements::default();
     let mut raw = publisher.raw_tap();
-    let mut events = Vec::new();
-    // at most two solutions per event: room for them once, not per epoch
-    let mut solutions = Vec::with_capacity(2);
+    let mut steps = Steps::new(session);
     let (mut source_ended, mut last_down) = (false, None);
     // the source's first bytes since it came up: a DEVICE notice
     let mut first_bytes = true;
@@ -68,20 +63,13 @@ fn run(
                 if std::mem::take(&mut first_bytes) {
                     publisher.device_seen();
                 }
-                decoder.push(&bytes, &mut events);
+                decoder.push(&bytes, &mut steps.events);
                 if decoder.counts().frames > 0 {
                     publisher.read_packets();
                 }
                 // before the epoch they complete, as gpsd's raw hook runs per packet
                 raw.push(&bytes);
-                step(
-                    &mut session,
-                    &mut events,
-                    &mut solutions,
-                    &mut measurements,
-                    publisher,
-                    beside_always,
-                );
+                steps.run(publisher);
             }
             // gpsd's `activated` is the time it opened the device
             SourceEvent::Up(what) => {
@@ -101,15 +89,13 @@ fn run(
             }
         }
     }
-    decoder.finish(&mut events);
-    step(
-        &mut session,
-        &mut events,
-        &mut solutions,
-        &mut measurements,
-        publisher,
-        beside_always,
-    );
+    decoder.finish(&mut steps.events);
+    steps.run(publisher);
+    let Steps {
+        mut session,
+        mut measurements,
+        ..
+    } = steps;
     for sol in session.finish() {
         let m = measurements.take_for(&sol);
         publisher.publish(sol, m);
@@ -150,29 +136,46 @@ impl Measurements {
     }
 }
 
-/// Each solution is published as soon as the event that completes it is read.
-fn step(
-    session: &mut Session,
-    events: &mut Vec<IngestEvent>,
-    solutions: &mut Vec<Solution>,
-    measurements: &mut Measurements,
-    publisher: &Publisher,
+/// The session and what the engine thread carries between its inputs.
+struct Steps {
+    session: Session,
+    /// The decoder's events not yet stepped.
+    events: Vec<IngestEvent>,
+    /// At most two solutions per event: room for them once, not per epoch.
+    solutions: Vec<Solution>,
+    measurements: Measurements,
+    /// The configuration's `snapshot_beside`: on for good; else while a client asks.
     beside_always: bool,
-) {
-    if !events.is_empty() {
-        let beside = beside_always || publisher.snapshot_wanted();
-        session.engine_mut().set_snapshot_beside(beside);
+}
+
+impl Steps {
+    fn new(session: Session) -> Self {
+        Steps {
+            beside_always: session.engine().config().raim.snapshot_beside,
+            session,
+            events: Vec::new(),
+            solutions: Vec::with_capacity(2),
+            measurements: Measurements::default(),
+        }
     }
-    for ev in events.drain(..) {
-        match ev {
-            // nothing to solve; gpsd clients still get its TPV and SKY
-            IngestEvent::Untimed(e) => publisher.publish_untimed(*e),
-            IngestEvent::Measurements(m) => measurements.push(m),
-            ev => {
-                session.push_into(ev, solutions);
-                for sol in solutions.drain(..) {
-                    let m = measurements.take_for(&sol);
-                    publisher.publish(sol, m);
+
+    /// Each solution is published as soon as the event that completes it is read.
+    fn run(&mut self, publisher: &Publisher) {
+        if !self.events.is_empty() {
+            let beside = self.beside_always || publisher.snapshot_wanted();
+            self.session.engine_mut().set_snapshot_beside(beside);
+        }
+        for ev in self.events.drain(..) {
+            match ev {
+                // nothing to solve; gpsd clients still get its TPV and SKY
+                IngestEvent::Untimed(e) => publisher.publish_untimed(*e),
+                IngestEvent::Measurements(m) => self.measurements.push(m),
+                ev => {
+                    self.session.push_into(ev, &mut self.solutions);
+                    for sol in self.solutions.drain(..) {
+                        let m = self.measurements.take_for(&sol);
+                        publisher.publish(sol, m);
+                    }
                 }
             }
         }
