@@ -17,16 +17,13 @@
 use serde::Serialize;
 
 use coastnav_core::gnss::time::GpsTime;
+use coastnav_core::ingest::sfrbx::{GNSS_BEIDOU, GNSS_GALILEO, GNSS_GLONASS, GNSS_GPS, GNSS_QZSS, GNSS_SBAS};
 use coastnav_core::obs::{ReceiverMeasurement, ReceiverMeasurements};
+use coastnav_core::ubx::{TRK_CP_VALID, TRK_PR_VALID};
 
-/// trkStat bits (u-blox interface description, RXM-RAWX).
-const TRK_PR_VALID: u8 = 0x01;
-const TRK_CP_VALID: u8 = 0x02;
 /// The largest cpStdev index whose carrier phase is reported.
 const MAX_CP_STDEV_INDEX: u8 = 5;
-/// u-blox gnssId of GLONASS (frequency channels) and SBAS (svId 120-158, RINEX S20-S58).
-const GNSS_GLONASS: u8 = 6;
-const GNSS_SBAS: u8 = 1;
+/// SBAS svId 120-158 is RINEX S20-S58.
 const SBAS_SVID_OFFSET: u8 = 100;
 /// `lli` of a measurement whose lock time is 0.
 const LLI_POSSIBLE_SLIP: u8 = 2;
@@ -96,23 +93,23 @@ fn measurement(m: &ReceiverMeasurement) -> RawMeasurement {
 fn obs_code(gnss_id: u8, sig_id: u8) -> &'static str {
     match (gnss_id, sig_id) {
         // GPS: L1 C/A, L2 CL, L2 CM
-        (0, 3) => "L2C",
-        (0, 4) => "L2X",
-        (0 | 1, _) => "L1C",
+        (GNSS_GPS, 3) => "L2C",
+        (GNSS_GPS, 4) => "L2X",
+        (GNSS_GPS | GNSS_SBAS, _) => "L1C",
         // Galileo: E1 C, E1 B, E5b I, E5b Q
-        (2, 1) => "L1B",
-        (2, 5) => "L7I",
-        (2, 6) => "L7Q",
-        (2, _) => "L1C",
+        (GNSS_GALILEO, 1) => "L1B",
+        (GNSS_GALILEO, 5) => "L7I",
+        (GNSS_GALILEO, 6) => "L7Q",
+        (GNSS_GALILEO, _) => "L1C",
         // BeiDou: B1I D1, B1I D2, B2I D1, B2I D2
-        (3, 1) => "L2I",
-        (3, 2) => "L7Q",
-        (3, 3) => "L7I",
-        (3, _) => "L2Q",
+        (GNSS_BEIDOU, 1) => "L2I",
+        (GNSS_BEIDOU, 2) => "L7Q",
+        (GNSS_BEIDOU, 3) => "L7I",
+        (GNSS_BEIDOU, _) => "L2Q",
         // QZSS: L1 C/A, L2 CM, L2 CL
-        (5, 4) => "L2S",
-        (5, 5) => "L2L",
-        (5, _) => "L1C",
+        (GNSS_QZSS, 4) => "L2S",
+        (GNSS_QZSS, 5) => "L2L",
+        (GNSS_QZSS, _) => "L1C",
         // GLONASS: L1 OF, L2 OF
         (GNSS_GLONASS, 2) => "L2C",
         (GNSS_GLONASS, _) => "L1C",
